@@ -1,0 +1,18 @@
+"""Controller applications by plant, and the laws each one offers."""
+
+from __future__ import annotations
+
+from firmware_py.apps.base import App, JointSpec
+from firmware_py.apps.sea import SEA_LAWS, SeaApp, SeaTask
+
+__all__ = ["App", "JointSpec", "APPS", "laws_for"]
+
+#: plant -> (application class, ``[controller.<plant>]`` dataclass, law -> tables)
+APPS: dict[str, tuple[type, type, dict[str, dict[str, type]]]] = {
+    "sea": (SeaApp, SeaTask, SEA_LAWS),
+}
+
+
+def laws_for(plant: str) -> tuple[str, ...]:
+    """Law names available for *plant* (empty for an unknown plant)."""
+    return tuple(APPS[plant][2]) if plant in APPS else ()

@@ -1,0 +1,103 @@
+"""The controller's configuration: ``[controller]``, ``[controller.<plant>]`` and the law's tables.
+
+The controller also reads ``run.plant``, ``run.law`` and ``run.rate_hz``; every other table
+belongs to someone else.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from dbc.configfile import ConfigError, bind, locate, require, to_table
+from firmware_py.apps import APPS, App, laws_for
+
+__all__ = ["ControllerParams", "ControllerSetup", "controller_setup_from_doc", "build_app"]
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Table ``[controller]``: loop and supervision settings."""
+
+    #: Watchdog on every expected answer (feedback, status) in lockstep mode (s, wall time).
+    response_timeout_s: float = 1.0
+    #: HEARTBEAT_CONTROLLER goes out every this many ticks.
+    heartbeat_every: int = 100
+
+    def __post_init__(self) -> None:
+        require(self.response_timeout_s > 0, "response_timeout_s", self.response_timeout_s, "must be > 0")
+        require(self.heartbeat_every >= 1, "heartbeat_every", self.heartbeat_every, "must be >= 1")
+
+
+@dataclass(frozen=True)
+class ControllerSetup:
+    """Everything the controller needs to start."""
+
+    plant: str
+    law: str
+    rate_hz: float
+    controller: ControllerParams
+    task: Any
+    tables: dict[str, Any]
+
+    @property
+    def period_s(self) -> float:
+        """Control period (s)."""
+        return 1.0 / self.rate_hz
+
+    def to_doc(self) -> dict[str, Any]:
+        """The controller's part of an effective configuration document."""
+        table: dict[str, Any] = to_table(self.controller)
+        table[self.plant] = to_table(self.task)
+        for name, params in self.tables.items():
+            table[name] = to_table(params)
+        return {"controller": table}
+
+
+def _known_tables() -> set[str]:
+    names: set[str] = set(APPS)
+    for _app, _task, laws in APPS.values():
+        for tables in laws.values():
+            names.update(tables)
+    return names
+
+
+def controller_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None,
+                              source: str | None = None) -> ControllerSetup:
+    """Build the controller's setup from a configuration document (parsed TOML).
+
+    :raises ConfigError: naming file, line and key for anything invalid.
+    """
+    run = doc.get("run", {})
+    plant = run.get("plant", "sea")
+    if plant not in APPS:
+        raise ConfigError(f"run.plant = {plant!r}: must be one of {', '.join(sorted(APPS))}",
+                          file=file, line=locate(source, "run", "plant"), key="run.plant")
+    law = run.get("law", laws_for(plant)[0])
+    if law not in laws_for(plant):
+        raise ConfigError(f"run.law = {law!r}: must be one of {', '.join(laws_for(plant))} for plant {plant}",
+                          file=file, line=locate(source, "run", "law"), key="run.law")
+    rate = run.get("rate_hz", 1000.0)
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
+        raise ConfigError(f"run.rate_hz = {rate!r}: must be a number > 0",
+                          file=file, line=locate(source, "run", "rate_hz"), key="run.rate_hz")
+    table = dict(doc.get("controller", {}))
+    known = _known_tables()
+    subs = {name: table.pop(name) for name in list(table) if isinstance(table[name], dict)}
+    for name in subs:
+        if name not in known:
+            raise ConfigError(f"unknown table [controller.{name}] (valid: {', '.join(sorted(known))})",
+                              file=file, line=locate(source, f"controller.{name}"), key=f"controller.{name}")
+    params = bind(ControllerParams, table, name="controller", file=file, source=source)
+    _app, task_cls, laws = APPS[plant]
+    task = bind(task_cls, subs.get(plant, {}), name=f"controller.{plant}", file=file, source=source)
+    tables = {name: bind(cls, subs.get(name, {}), name=f"controller.{name}", file=file, source=source)
+              for name, cls in laws[law].items()}
+    return ControllerSetup(plant=plant, law=law, rate_hz=float(rate), controller=params, task=task, tables=tables)
+
+
+def build_app(setup: ControllerSetup) -> App:
+    """Instantiate the application for *setup*."""
+    app_cls = APPS[setup.plant][0]
+    return app_cls(setup.law, setup.task, setup.tables, setup.period_s)

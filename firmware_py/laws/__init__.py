@@ -1,0 +1,1 @@
+"""Control laws: plain objects with explicit state, ``update()``, ``reset()`` and visible terms."""

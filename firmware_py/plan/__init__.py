@@ -1,0 +1,1 @@
+"""Reference trajectories: the base motor trajectory and the shapers that filter it."""

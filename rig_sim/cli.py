@@ -1,0 +1,81 @@
+"""``python -m rig_sim``: the rig as its own process on any python-can bus.
+
+Runs until SIGINT or SIGTERM, then exits 0 and writes ``DIR/rig-metrics.json`` (frames,
+rejections, physics steps, late commands). Bus arguments are python-can's own (``can.cli``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+from pathlib import Path
+
+import can
+from can import cli as can_cli
+
+from dbc.configfile import ConfigError, read_toml
+from rig_sim.config import rig_setup_from_doc
+from rig_sim.node import RigNode
+from rig_sim.plants import PLANTS
+from rig_sim.service import RigService
+
+__all__ = ["build_parser", "main", "serve"]
+
+
+def build_parser(prog: str = "python -m rig_sim") -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=prog,
+        description="The virtual rig (drive, encoders, physics) as a CAN node. Physics advances only on "
+                    "SYNC; runs until SIGINT/SIGTERM, then writes DIR/rig-metrics.json.",
+    )
+    p.add_argument("--plant", choices=sorted(PLANTS), help="plant to simulate (default: run.plant of --config, else sea)")
+    p.add_argument("--config", type=Path, metavar="FILE", help="configuration file (reads [run] rate/seed/plant and [rig*])")
+    p.add_argument("--rate", type=float, metavar="HZ", help="SYNC rate the physics integrates over (default 1000)")
+    p.add_argument("--seed", type=int, metavar="N", help="seed of the rig's RNG")
+    p.add_argument("--out", type=Path, metavar="DIR", help="folder for rig-metrics.json (default: none written)")
+    can_cli.add_bus_arguments(p)
+    return p
+
+
+def serve(bus: can.BusABC, node: RigNode, stop: threading.Event) -> RigService:
+    """Announce the rig on *bus* and serve it until *stop* is set."""
+    service = RigService(bus, node)
+    service.start()
+    service.serve(stop)
+    return service
+
+
+def main(argv: list[str] | None = None, prog: str = "python -m rig_sim") -> int:
+    args = build_parser(prog).parse_args(argv)
+    try:
+        doc, source = read_toml(args.config) if args.config else ({}, None)
+        run = doc.setdefault("run", {})
+        for key, value in (("plant", args.plant), ("rate_hz", args.rate), ("seed", args.seed)):
+            if value is not None:
+                run[key] = value
+        setup = rig_setup_from_doc(doc, file=args.config, source=source)
+    except ConfigError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        bus = can_cli.create_bus_from_namespace(args)
+    except argparse.ArgumentError as exc:
+        print(f"{prog}: error: cannot open the bus: {exc.__cause__ or exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    node = RigNode(setup)
+    service = None
+    try:
+        service = serve(bus, node, stop)
+    finally:
+        bus.shutdown()
+        if args.out is not None:
+            args.out.mkdir(parents=True, exist_ok=True)
+            metrics = service.metrics() if service is not None else node.metrics()
+            (args.out / "rig-metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    return 0

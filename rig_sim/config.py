@@ -1,0 +1,90 @@
+"""The rig's configuration: table ``[rig]`` and the plant's table ``[rig.<plant>]``.
+
+The rig also reads ``run.plant``, ``run.rate_hz`` (the SYNC period it integrates over, CiA 301
+object 0x1006) and ``run.seed`` (its RNG); every other table belongs to someone else.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from dbc.configfile import ConfigError, bind, locate, require, to_table
+from rig_sim.plants import PLANTS, params_class
+
+__all__ = ["RigParams", "RigSetup", "rig_setup_from_doc"]
+
+
+@dataclass(frozen=True)
+class RigParams:
+    """Rig-wide settings (table ``[rig]``)."""
+
+    #: RK4 sub-steps per SYNC period (the smoothed Coulomb term needs h <= 0.16 ms).
+    substeps: int = 10
+    #: STATUS_n goes out every this many SYNCs (and whenever the statusword changes).
+    status_every: int = 10
+    #: HEARTBEAT_n goes out every this many SYNCs.
+    heartbeat_every: int = 100
+    #: Standard deviation of Gaussian encoder noise (counts), from the seeded RNG. 0: none.
+    encoder_noise_counts: float = 0.0
+    #: Relative parameter mismatch: every physical parameter is scaled by 1 + spread * U(-1, 1)
+    #: drawn from the seeded RNG at start-up. 0: the nominal plant.
+    param_spread: float = 0.0
+
+    def __post_init__(self) -> None:
+        for key in ("substeps", "status_every", "heartbeat_every"):
+            v = getattr(self, key)
+            require(v >= 1, key, v, "must be >= 1")
+        require(self.encoder_noise_counts >= 0, "encoder_noise_counts", self.encoder_noise_counts, "must be >= 0")
+        require(0 <= self.param_spread < 1, "param_spread", self.param_spread, "must be in [0, 1)")
+
+
+@dataclass(frozen=True)
+class RigSetup:
+    """Everything the rig needs to start."""
+
+    plant: str
+    rate_hz: float
+    seed: int
+    rig: RigParams
+    plant_params: Any
+
+    @property
+    def period_s(self) -> float:
+        """SYNC period (s)."""
+        return 1.0 / self.rate_hz
+
+    def to_doc(self) -> dict[str, Any]:
+        """The rig's part of an effective configuration document."""
+        table = to_table(self.rig)
+        table[self.plant] = to_table(self.plant_params)
+        return {"rig": table}
+
+
+def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, source: str | None = None) -> RigSetup:
+    """Build the rig's setup from a configuration document (parsed TOML).
+
+    :raises ConfigError: naming file, line and key for anything invalid.
+    """
+    run = doc.get("run", {})
+    plant = run.get("plant", "sea")
+    if plant not in PLANTS:
+        raise ConfigError(f"run.plant = {plant!r}: must be one of {', '.join(sorted(PLANTS))}",
+                          file=file, line=locate(source, "run", "plant"), key="run.plant")
+    rate = run.get("rate_hz", 1000.0)
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
+        raise ConfigError(f"run.rate_hz = {rate!r}: must be a number > 0",
+                          file=file, line=locate(source, "run", "rate_hz"), key="run.rate_hz")
+    seed = run.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"run.seed = {seed!r}: must be an integer >= 0",
+                          file=file, line=locate(source, "run", "seed"), key="run.seed")
+    table = dict(doc.get("rig", {}))
+    plant_tables = {name: table.pop(name) for name in list(table) if name in PLANTS}
+    for name, sub in plant_tables.items():
+        if not isinstance(sub, dict):
+            raise ConfigError(f"rig.{name} must be a table", file=file, line=locate(source, "rig", name), key=f"rig.{name}")
+    rig = bind(RigParams, table, name="rig", file=file, source=source)
+    plant_params = bind(params_class(plant), plant_tables.get(plant, {}), name=f"rig.{plant}", file=file, source=source)
+    return RigSetup(plant=plant, rate_hz=float(rate), seed=seed, rig=rig, plant_params=plant_params)

@@ -1,0 +1,33 @@
+"""Plants the rig can simulate, by name."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rig_sim.plants.sea import SeaParams, SeaPlant
+
+__all__ = ["PLANTS", "make_plant", "params_class"]
+
+#: name -> (plant class, parameter dataclass)
+PLANTS: dict[str, tuple[type, type]] = {
+    "sea": (SeaPlant, SeaParams),
+}
+
+
+def params_class(name: str) -> type:
+    """Parameter dataclass of plant *name*.
+
+    :raises ValueError: for an unknown plant (names the valid ones).
+    """
+    try:
+        return PLANTS[name][1]
+    except KeyError:
+        raise ValueError(f"unknown plant {name!r} (valid: {', '.join(sorted(PLANTS))})") from None
+
+
+def make_plant(name: str, params: Any = None) -> Any:
+    """Instantiate plant *name* with *params* (default parameters if ``None``)."""
+    cls, pcls = PLANTS[name] if name in PLANTS else (None, None)
+    if cls is None:
+        params_class(name)  # raises with the valid names
+    return cls(params if params is not None else pcls())

@@ -1,0 +1,121 @@
+"""Series elastic actuator (paper A, eqs. 1-3 of Yin et al. 2018; SPEC section 1.1).
+
+    link:   M q'' + C q' + G sin(q) = K (theta - q)                          (eq. 1, 3)
+    motor:  J theta'' + tau_fm(theta') + K (theta - q) = tau_m                (eq. 2, 3)
+    tau_fm(w) = b w + Fc tanh(w / eps)       (viscous + smoothed Coulomb gear friction)
+
+State ``x = [q, q', theta, theta']`` (rad, rad/s), input ``u = [tau_m]`` (Nm at the output).
+Both angles are 0 with the link hanging vertical.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import ClassVar
+
+from dbc.configfile import require
+from rig_sim.encoders import AbsoluteEncoder, IncrementalEncoder
+
+__all__ = ["SeaParams", "SeaPlant"]
+
+
+@dataclass(frozen=True)
+class SeaParams:
+    """Physical parameters of the SEA rig (defaults: SPEC section 1.1)."""
+
+    #: Fields scaled by ``rig.param_spread`` (model uncertainty).
+    UNCERTAIN: ClassVar[tuple[str, ...]] = (
+        "link_inertia_kg_m2", "link_damping_nm_s_per_rad", "gravity_nm", "stiffness_nm_per_rad",
+        "motor_inertia_kg_m2", "viscous_friction_nm_s_per_rad", "coulomb_friction_nm",
+    )
+
+    #: M, link inertia (kg m^2). Ours: gives 11.5 rad/s at q = 0.6 rad.
+    link_inertia_kg_m2: float = 0.20
+    #: C, link viscous damping (Nm s/rad). Ours: damping ratio about 0.03.
+    link_damping_nm_s_per_rad: float = 0.14
+    #: G, gravity term m g l (Nm).
+    gravity_nm: float = 6.7
+    #: K, spring stiffness (Nm/rad): two tension springs of 3.62 N/mm.
+    stiffness_nm_per_rad: float = 21.0
+    #: J, rotor + harmonic drive inertia reflected through 100:1 (kg m^2).
+    motor_inertia_kg_m2: float = 0.04
+    #: b, viscous gear friction (Nm s/rad).
+    viscous_friction_nm_s_per_rad: float = 0.2
+    #: Fc, Coulomb gear friction (Nm).
+    coulomb_friction_nm: float = 0.5
+    #: eps, velocity scale of the tanh-smoothed Coulomb term (rad/s).
+    coulomb_smoothing_rad_per_s: float = 0.001
+    #: Motor-side incremental encoder, counts per output turn (1000 lines x4 x100).
+    motor_counts_per_rev: int = 400_000
+    #: Link-side absolute encoder, counts per turn (16 bit).
+    link_counts_per_rev: int = 65_536
+    #: Drive peak torque at the output (Nm); the drive clamps to it.
+    peak_torque_nm: float = 20.0
+
+    def __post_init__(self) -> None:
+        for key in (
+            "link_inertia_kg_m2", "stiffness_nm_per_rad", "motor_inertia_kg_m2",
+            "coulomb_smoothing_rad_per_s", "peak_torque_nm",
+        ):
+            v = getattr(self, key)
+            require(v > 0, key, v, "must be > 0")
+        for key in (
+            "link_damping_nm_s_per_rad", "gravity_nm", "viscous_friction_nm_s_per_rad",
+            "coulomb_friction_nm",
+        ):
+            v = getattr(self, key)
+            require(v >= 0, key, v, "must be >= 0")
+        for key in ("motor_counts_per_rev", "link_counts_per_rev"):
+            v = getattr(self, key)
+            require(v > 0, key, v, "must be > 0")
+        require(self.link_counts_per_rev <= 65536, "link_counts_per_rev", self.link_counts_per_rev,
+                "must be <= 65536 (16-bit load_position in ENCODERS_1)")
+
+
+class SeaPlant:
+    """The SEA as an ODE, with its encoders. Pure: no I/O, no clock."""
+
+    name = "sea"
+    #: Drive nodes this plant uses, one torque input each.
+    node_ids: tuple[int, ...] = (1,)
+    #: Feedback frame role each node sends (see :func:`dbc.canopen.names_for_node`).
+    feedback_role = "encoders"
+
+    def __init__(self, params: SeaParams | None = None) -> None:
+        self.params = p = params or SeaParams()
+        self._m, self._c, self._g, self._k = (
+            p.link_inertia_kg_m2, p.link_damping_nm_s_per_rad, p.gravity_nm, p.stiffness_nm_per_rad)
+        self._j, self._b, self._fc, self._eps = (
+            p.motor_inertia_kg_m2, p.viscous_friction_nm_s_per_rad, p.coulomb_friction_nm,
+            p.coulomb_smoothing_rad_per_s)
+        self.encoders = ((IncrementalEncoder(p.motor_counts_per_rev), AbsoluteEncoder(p.link_counts_per_rev)),)
+        self.peak_torque_nm: tuple[float, ...] = (p.peak_torque_nm,)
+
+    def initial_state(self) -> list[float]:
+        """At rest, hanging: q = q' = theta = theta' = 0 (SPEC section 6)."""
+        return [0.0, 0.0, 0.0, 0.0]
+
+    def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+        """State derivative ``[q', q'', theta', theta'']`` for torque ``u[0]`` (Nm)."""
+        q, qd, th, thd = x[0], x[1], x[2], x[3]
+        spring = self._k * (th - q)
+        qdd = (spring - self._c * qd - self._g * math.sin(q)) / self._m
+        friction = self._b * thd + self._fc * math.tanh(thd / self._eps)
+        thdd = (u[0] - friction - spring) / self._j
+        return [qd, qdd, thd, thdd]
+
+    def sensor_angles(self, x: Sequence[float]) -> tuple[tuple[float, ...], ...]:
+        """Angles each node's encoders see: node 1 -> (theta, q)."""
+        return ((x[2], x[0]),)
+
+    def energy(self, x: Sequence[float]) -> float:
+        """Kinetic + spring + gravity energy (J); constant when C = b = Fc = 0 and tau_m = 0."""
+        q, qd, th, thd = x[0], x[1], x[2], x[3]
+        return (0.5 * self._m * qd * qd + 0.5 * self._j * thd * thd
+                + 0.5 * self._k * (th - q) ** 2 + self._g * (1.0 - math.cos(q)))
+
+    def link_frequency_rad_s(self, q: float) -> float:
+        """Linearised link natural frequency sqrt((K + G cos q) / M) with the motor held."""
+        return math.sqrt((self._k + self._g * math.cos(q)) / self._m)

@@ -1,0 +1,1 @@
+"""The ``canrig`` command: one module per subcommand (cantools style)."""

@@ -1,0 +1,72 @@
+"""The run folder: ``metrics.json``, ``trace.log``, ``config.toml``, ``samples.csv``, ``plot.png``."""
+
+from __future__ import annotations
+
+import csv
+import json
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from tools.metrics import joint_metrics
+from tools.plots import plot_run
+from tools.runconfig import Resolved, write_config
+
+__all__ = ["default_run_dir", "build_metrics", "write_run_folder"]
+
+
+def default_run_dir(plant: str, law: str, root: str | Path = "runs") -> Path:
+    """``runs/<plant>-<law>-<UTC timestamp>/`` (a suffix keeps it unique)."""
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    base = Path(root) / f"{plant}-{law}-{stamp}"
+    path, n = base, 1
+    while path.exists():
+        path = Path(f"{base}-{n}")
+        n += 1
+    return path
+
+
+def build_metrics(resolved: Resolved, result: Any, *, trace_digest: str, trace: dict[str, Any],
+                  rig: dict[str, Any] | None, joints: Any) -> dict[str, Any]:
+    """The ``metrics.json`` document (keys: README, "Reading a run folder")."""
+    run = resolved.run
+    return {
+        "plant": run.plant,
+        "law": run.law,
+        "mode": run.mode,
+        "bus": run.bus,
+        "rate_hz": run.rate_hz,
+        "duration_s": run.duration_s,
+        "seed": run.seed,
+        "ticks": result.ticks,
+        "ticks_planned": run.ticks,
+        "completed": result.ticks == run.ticks and not result.faulted and not result.interrupted,
+        "interrupted": result.interrupted,
+        "deadline_misses": result.deadline_misses,
+        "trace_digest": trace_digest,
+        "faults": result.faults + ([{"reason": "refused", "tick": None, "node": None, "detail": result.refused}]
+                                   if result.refused else []),
+        "frames": {
+            "sent": dict(sorted(result.frames_sent.items())),
+            "received": dict(sorted(result.frames_received.items())),
+            "rejected": dict(sorted(result.frames_rejected.items())),
+        },
+        "trace": trace,
+        "rig": rig,
+        "joints": [joint_metrics(result.columns, result.rows, j) for j in joints],
+    }
+
+
+def write_run_folder(out_dir: Path, resolved: Resolved, result: Any, metrics: dict[str, Any],
+                     joints: Any) -> None:
+    """Write everything but the trace (the recorder writes it while the run goes)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    write_config(resolved.doc, out_dir / "config.toml")
+    with open(out_dir / "samples.csv", "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(result.columns)
+        for row in result.rows:
+            w.writerow([f"{v:.10g}" for v in row])
+    title = f"{resolved.run.plant} / {resolved.run.law} ({resolved.run.mode}, {resolved.run.rate_hz:g} Hz)"
+    plot_run(result.columns, result.rows, joints, out_dir / "plot.png", title)
