@@ -12,6 +12,7 @@ from typing import Any
 
 from dbc.configfile import ConfigError, bind, locate, require, to_table
 from firmware_py.apps import APPS, App, laws_for
+from firmware_py.scheduler import RealtimeParams
 
 __all__ = ["ControllerParams", "ControllerSetup", "controller_setup_from_doc", "build_app"]
 
@@ -24,9 +25,12 @@ class ControllerParams:
     response_timeout_s: float = 1.0
     #: HEARTBEAT_CONTROLLER goes out every this many ticks.
     heartbeat_every: int = 100
+    #: How long to wait for the drives' boot-up heartbeats at start (s, wall time).
+    bootup_timeout_s: float = 10.0
 
     def __post_init__(self) -> None:
         require(self.response_timeout_s > 0, "response_timeout_s", self.response_timeout_s, "must be > 0")
+        require(self.bootup_timeout_s > 0, "bootup_timeout_s", self.bootup_timeout_s, "must be > 0")
         require(self.heartbeat_every >= 1, "heartbeat_every", self.heartbeat_every, "must be >= 1")
 
 
@@ -40,6 +44,7 @@ class ControllerSetup:
     controller: ControllerParams
     task: Any
     tables: dict[str, Any]
+    realtime: RealtimeParams = RealtimeParams()
 
     @property
     def period_s(self) -> float:
@@ -49,6 +54,7 @@ class ControllerSetup:
     def to_doc(self) -> dict[str, Any]:
         """The controller's part of an effective configuration document."""
         table: dict[str, Any] = to_table(self.controller)
+        table["realtime"] = to_table(self.realtime)
         table[self.plant] = to_table(self.task)
         for name, params in self.tables.items():
             table[name] = to_table(params)
@@ -56,7 +62,7 @@ class ControllerSetup:
 
 
 def _known_tables() -> set[str]:
-    names: set[str] = set(APPS)
+    names: set[str] = set(APPS) | {"realtime"}
     for _app, _task, laws in APPS.values():
         for tables in laws.values():
             names.update(tables)
@@ -94,7 +100,9 @@ def controller_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = 
     task = bind(task_cls, subs.get(plant, {}), name=f"controller.{plant}", file=file, source=source)
     tables = {name: bind(cls, subs.get(name, {}), name=f"controller.{name}", file=file, source=source)
               for name, cls in laws[law].items()}
-    return ControllerSetup(plant=plant, law=law, rate_hz=float(rate), controller=params, task=task, tables=tables)
+    realtime = bind(RealtimeParams, subs.get("realtime", {}), name="controller.realtime", file=file, source=source)
+    return ControllerSetup(plant=plant, law=law, rate_hz=float(rate), controller=params, task=task, tables=tables,
+                           realtime=realtime)
 
 
 def build_app(setup: ControllerSetup) -> App:

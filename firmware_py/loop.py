@@ -1,13 +1,18 @@
-"""The controller's thin I/O layer: a fixed-rate loop on a python-can bus.
+"""The controller's thin I/O layer: the fixed-rate loop on a python-can bus.
 
-Lockstep mode (SPEC section 2): for tick k the loop sends SYNC k, waits for that tick's feedback
-frame of every node, runs the application, and sends the torque commands, which the drives apply
-from SYNC k+1. Then SYNC k+1 goes out at once: a run is as fast as the machine allows and its
-trace (ids and data) is the same on every run and every transport.
+:class:`ControlLoop` holds what every mode shares: frame dispatch into the supervisor and the
+feedback slots, the boot/enable sequence (wait for the nodes' boot-up heartbeats, NMT start, the
+CiA 402 enable sequence driven by the statuswords), the shut-down, and a trace sink that sees
+every frame the controller sends or receives, in that order.
 
-Around the ticks the supervisor's sequences run: NMT start, the CiA 402 enable sequence driven by
-the statuswords, and at the end (or on a fault) the drives are shut down. No exception escapes:
-every fault ends the run through the safe stop and is reported in :class:`LoopResult`.
+:class:`LockstepLoop` (SPEC section 2): for tick k it sends SYNC k, waits for that tick's feedback
+frame of every node, runs the application and sends the torque commands, which the drives apply
+from SYNC k+1; then SYNC k+1 goes out at once. A run is as fast as the machine allows and its
+trace (ids and data) is the same on every run and every transport. Real time:
+:mod:`firmware_py.realtime`.
+
+No exception escapes :meth:`ControlLoop.run`: every fault ends the run through the safe stop and
+is reported in :class:`LoopResult`.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import can
 
@@ -31,7 +36,20 @@ from firmware_py.encode import CommandFrames
 from firmware_py.errors import DriveFault, StartupRefused, WatchdogTimeout
 from firmware_py.supervisor import Phase, Supervisor
 
-__all__ = ["LoopResult", "LockstepLoop"]
+__all__ = ["FrameSink", "LoopResult", "ControlLoop", "LockstepLoop", "BOOT_MODES"]
+
+#: How the loop learns that the nodes are up: ``wait`` for their boot-up heartbeats (a rig we
+#: started), or ``reset`` them with NMT reset-communication first (nodes that booted long ago).
+BOOT_MODES = ("wait", "reset")
+
+
+class FrameSink(Protocol):
+    """Where the loop reports every frame it sends (``tx=True``) or receives, in order."""
+
+    def on_frame(self, msg: can.Message, tx: bool) -> None: ...
+
+    def service(self, budget_s: float) -> None:
+        """Housekeeping that fits in *budget_s* seconds (called while the loop waits)."""
 
 
 @dataclass
@@ -48,6 +66,8 @@ class LoopResult:
     deadline_misses: int = 0
     interrupted: bool = False
     refused: str | None = None
+    #: Real-time statistics (``lateness_us``, ``compute_us``, ``roundtrip_us``, ...); ``None`` in lockstep.
+    loop: dict[str, Any] | None = None
 
     @property
     def faulted(self) -> bool:
@@ -55,17 +75,21 @@ class LoopResult:
         return bool(self.faults) or self.refused is not None
 
 
-class LockstepLoop:
-    """Run *app* for *ticks* ticks on *bus* in lockstep.
+class ControlLoop:
+    """Shared machinery of the lockstep and real-time loops.
 
     :param bus: any python-can bus the drives (or the rig) answer on.
     :param app: the controller application.
     :param rate_hz: control rate; tick k has nominal time k / rate_hz.
-    :param ticks: number of SYNCs to send.
+    :param ticks: number of ticks to run.
     :param params: watchdog and heartbeat settings.
+    :param boot: one of :data:`BOOT_MODES`.
+    :param sink: sees every frame sent and received (the trace recorder).
     :param idle: called while waiting for frames (an in-process rig services its bus here).
-    :param clock: monotonic clock for the watchdogs (injected; seconds).
+    :param clock: monotonic clock for watchdogs and deadlines (injected; seconds).
     :param progress: called as ``progress(k, ticks)`` every ``progress_every`` ticks.
+    :param should_abort: polled every ``progress_every`` ticks; a string return ends the run with
+        that fault reason (e.g. a child process died).
     """
 
     def __init__(
@@ -76,26 +100,35 @@ class LockstepLoop:
         rate_hz: float,
         ticks: int,
         params: ControllerParams,
+        boot: str = "wait",
+        sink: FrameSink | None = None,
         idle: Callable[[], object] | None = None,
         clock: Callable[[], float] = time.monotonic,
         progress: Callable[[int, int], None] | None = None,
         progress_every: int = 250,
+        should_abort: Callable[[], str | None] | None = None,
     ) -> None:
+        if boot not in BOOT_MODES:
+            raise ValueError(f"boot = {boot!r}: must be one of {BOOT_MODES}")
         self.bus = bus
         self.app = app
         self.period_s = 1.0 / rate_hz
         self.ticks = ticks
         self.params = params
+        self.boot = boot
+        self.sink = sink
         self.idle = idle
         self.clock = clock
         self.progress = progress
         self.progress_every = max(1, progress_every)
+        self.should_abort = should_abort
         self.tx = CommandFrames(app.node_ids)
         self.rx = FeedbackFrames(app.node_ids)
         self.supervisor = Supervisor(app.node_ids)
         self.result = LoopResult(columns=app.columns)
         self._names = {fid: mc.name for fid, mc in get_codec().by_id.items()}
         self._feedback: dict[int, tuple] = {}
+        self._booted: set[int] = set()
         self._expect_counter = 0
         self._last_counter = 0
         self._tick: int | None = None
@@ -104,8 +137,12 @@ class LockstepLoop:
     def _send(self, msg: can.Message) -> None:
         self.bus.send(msg)
         self.result.frames_sent[self._names[msg.arbitration_id]] += 1
+        if self.sink is not None:
+            self.sink.on_frame(msg, True)
 
     def _dispatch(self, msg: can.Message) -> None:
+        if self.sink is not None:
+            self.sink.on_frame(msg, False)
         res = self.result
         try:
             rx = self.rx.parse(msg)
@@ -125,26 +162,48 @@ class LockstepLoop:
             self.supervisor.on_status(rx.node, int(values[0]), int(values[2]), self._tick)
         elif kind == "emcy":
             self.supervisor.on_emcy(rx.node, int(values[0]), int(values[3]), self._tick)
+        elif kind == "heartbeat" and int(values[0]) == NmtState.boot_up:
+            self._booted.add(rx.node)
 
-    def _pump(self, done: Callable[[], bool], what: str) -> None:
-        """Receive and dispatch frames until *done()*; the watchdog raises after the timeout."""
-        timeout = self.params.response_timeout_s
-        deadline = self.clock() + timeout
-        idle, recv, dispatch = self.idle, self.bus.recv, self._dispatch
+    def _pump_until(self, done: Callable[[], bool], deadline: float) -> bool:
+        """Receive and dispatch frames until *done()* or the clock passes *deadline*."""
+        idle, recv, dispatch, clock = self.idle, self.bus.recv, self._dispatch, self.clock
         while not done():
             if idle is not None:
                 idle()
                 msg = recv(0.0)
             else:
-                msg = recv(min(0.05, max(0.0, deadline - self.clock())))
+                left = deadline - clock()
+                if left <= 0.0:
+                    return False
+                msg = recv(min(0.05, left))
             if msg is not None:
                 dispatch(msg)
-            elif self.clock() > deadline:
-                raise WatchdogTimeout(f"no {what} within {timeout:g} s")
+            elif clock() > deadline:
+                return done()
+        return True
+
+    def _pump(self, done: Callable[[], bool], what: str, timeout_s: float | None = None) -> None:
+        """:meth:`_pump_until` with the watchdog: raise if *done()* is not reached in time."""
+        timeout = self.params.response_timeout_s if timeout_s is None else timeout_s
+        if not self._pump_until(done, self.clock() + timeout):
+            raise WatchdogTimeout(f"no {what} within {timeout:g} s")
 
     # -- sequences --------------------------------------------------------------------------
+    def _boot(self) -> None:
+        nodes = set(self.app.node_ids)
+        booted = lambda: nodes <= self._booted  # noqa: E731
+        if self.boot == "reset":
+            self._pump_until(lambda: False, self.clock())  # take what is already queued
+            self._booted.clear()
+            self._send(self.tx.nmt(NMT.reset_communication, 0))
+            self._pump(booted, "boot-up heartbeat from every drive after NMT reset communication")
+        else:
+            self._pump(booted, "boot-up heartbeat from every drive", self.params.bootup_timeout_s)
+
     def _startup(self) -> None:
         sup = self.supervisor
+        self._boot()
         sup.phase = Phase.PRE_OPERATIONAL
         self._send(self.tx.nmt(NMT.start, 0))
         self._pump(sup.all_known, "statusword from every drive after NMT start")
@@ -163,52 +222,62 @@ class LockstepLoop:
                        "statusword change during the enable sequence")
         raise DriveFault(f"drives did not reach operation enabled: {sup.drive_state}")
 
-    def _run_tick(self, k: int) -> None:
+    def _begin_tick(self, k: int) -> None:
         counter = sync_counter(k)
         self._tick = k
         self._expect_counter = counter
         self._feedback.clear()
         self._send(self.tx.sync(counter))
         self._last_counter = counter
-        nodes = self.app.node_ids
-        fb = self._feedback
-        sup = self.supervisor
-        self._pump(lambda: len(fb) == len(nodes) or sup.faulted, f"feedback for tick {k}")
-        if sup.faulted:
-            raise DriveFault(sup.faults[-1]["detail"])
-        torques, row = self.app.tick(k, k * self.period_s, fb)
-        for node, tau in zip(nodes, torques):
+
+    def _feedback_complete(self) -> bool:
+        return len(self._feedback) == len(self.app.node_ids) or self.supervisor.faulted
+
+    def _finish_tick(self, k: int) -> None:
+        """Run the application on this tick's feedback and send the commands."""
+        counter = self._last_counter
+        torques, row = self.app.tick(k, k * self.period_s, self._feedback)
+        for node, tau in zip(self.app.node_ids, torques):
             self._send(self.tx.torque(node, tau, counter))
         if k % self.params.heartbeat_every == 0:
             self._send(self.tx.heartbeat(NmtState.operational))
         self.result.rows.append(row)
-        self.result.ticks = k + 1
-        if self.progress is not None and (k + 1) % self.progress_every == 0:
+        self.result.ticks += 1
+
+    def _report_progress(self, k: int) -> None:
+        if (k + 1) % self.progress_every:
+            return
+        if self.progress is not None:
             self.progress(k + 1, self.ticks)
+        if self.should_abort is not None:
+            reason = self.should_abort()
+            if reason:
+                raise DriveFault(reason)
 
     def _shutdown(self) -> None:
         """Disable every drive that is (or may be) enabled; never raises."""
         sup = self.supervisor
         if sup.phase is not Phase.FAULT:
             sup.phase = Phase.STOPPING
-        targets = [n for n, s in sup.drive_state.items()
-                   if s in (PowerState.OPERATION_ENABLED, PowerState.SWITCHED_ON)]
+        active = (PowerState.OPERATION_ENABLED, PowerState.SWITCHED_ON)
+        targets = [n for n, s in sup.drive_state.items() if s in active]
         try:
             for node in targets:
                 self._send(self.tx.controlword(node, Controlword.shutdown, self._last_counter))
             if targets:
                 self._tick = None
-                self._pump(lambda: all(sup.drive_state[n] not in (PowerState.OPERATION_ENABLED,
-                                                                   PowerState.SWITCHED_ON) for n in targets),
+                self._pump(lambda: all(sup.drive_state[n] not in active for n in targets),
                            "statusword after shut-down")
         except (WatchdogTimeout, can.CanError, OSError) as exc:
             sup.faults.append({"reason": "shutdown_unconfirmed", "tick": None, "node": None, "detail": str(exc)})
         sup.phase = Phase.SAFE_STOP if sup.faulted else Phase.STOPPED
 
+    def _run_ticks(self) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
     # -- entry point ------------------------------------------------------------------------
     def run(self) -> LoopResult:
-        """Start up, run every tick, shut down. Never raises except for KeyboardInterrupt
-        arriving during the shut-down itself; faults end up in :attr:`LoopResult.faults`."""
+        """Start up, run every tick, shut down; faults end up in :attr:`LoopResult.faults`."""
         res = self.result
         sup = self.supervisor
         try:
@@ -218,8 +287,7 @@ class LockstepLoop:
             return res
         try:
             self._startup()
-            for k in range(self.ticks):
-                self._run_tick(k)
+            self._run_ticks()
         except KeyboardInterrupt:
             res.interrupted = True
         except WatchdogTimeout as exc:
@@ -232,6 +300,23 @@ class LockstepLoop:
         except Exception as exc:  # a bug in a law must not leave the drives enabled
             sup.fault("internal_error", self._tick, detail=f"{type(exc).__name__}: {exc}")
         finally:
-            self._shutdown()
+            try:
+                self._shutdown()
+            except KeyboardInterrupt:
+                res.interrupted = True
             res.faults = list(sup.faults)
         return res
+
+
+class LockstepLoop(ControlLoop):
+    """SYNC k+1 as soon as command k is out (SPEC section 2, lockstep mode)."""
+
+    def _run_ticks(self) -> None:
+        sup = self.supervisor
+        for k in range(self.ticks):
+            self._begin_tick(k)
+            self._pump(self._feedback_complete, f"feedback for tick {k}")
+            if sup.faulted:
+                raise DriveFault(sup.faults[-1]["detail"])
+            self._finish_tick(k)
+            self._report_progress(k)

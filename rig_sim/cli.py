@@ -25,9 +25,9 @@ from rig_sim.service import RigService
 __all__ = ["build_parser", "main", "serve"]
 
 
-def build_parser(prog: str = "python -m rig_sim") -> argparse.ArgumentParser:
+def build_parser(prog: str = "python -m rig_sim", add_help: bool = True) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog=prog,
+        prog=prog, add_help=add_help,
         description="The virtual rig (drive, encoders, physics) as a CAN node. Physics advances only on "
                     "SYNC; runs until SIGINT/SIGTERM, then writes DIR/rig-metrics.json.",
     )
@@ -49,7 +49,12 @@ def serve(bus: can.BusABC, node: RigNode, stop: threading.Event) -> RigService:
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m rig_sim") -> int:
-    args = build_parser(prog).parse_args(argv)
+    """Parse *argv* and serve the rig; returns the exit status."""
+    return run_from_namespace(build_parser(prog).parse_args(argv), prog)
+
+
+def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
+    """Serve the rig described by parsed arguments *args* (see :func:`build_parser`)."""
     try:
         doc, source = read_toml(args.config) if args.config else ({}, None)
         run = doc.setdefault("run", {})

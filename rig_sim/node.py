@@ -56,6 +56,8 @@ class RigNode:
         self.frames = RigFrames(self.plant.node_ids)
         self.drives = {n: Drive(n, peak) for n, peak in zip(self.plant.node_ids, self.plant.peak_torque_nm)}
         self._substeps = setup.rig.substeps
+        #: A plant's own unrolled RK4 (identical arithmetic, faster), if it has one.
+        self._advance = getattr(self.plant, "advance", None)
         self._noise = setup.rig.encoder_noise_counts
         self._status_every = setup.rig.status_every
         self._heartbeat_every = setup.rig.heartbeat_every
@@ -122,8 +124,11 @@ class RigNode:
                 self.duplicate_syncs += 1
                 return []
             u = [self.drives[n].torque_nm for n in self.plant.node_ids]
-            self.x = integrate(self.plant.rhs, self.t, self.x, u, elapsed * self.period_s,
-                               elapsed * self._substeps)
+            if self._advance is not None:
+                self.x = self._advance(self.x, u, elapsed * self.period_s, elapsed * self._substeps)
+            else:
+                self.x = integrate(self.plant.rhs, self.t, self.x, u, elapsed * self.period_s,
+                                   elapsed * self._substeps)
             self.physics_steps += elapsed * self._substeps
             self.periods += elapsed
             for n, drive in self.drives.items():

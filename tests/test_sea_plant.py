@@ -75,3 +75,11 @@ def test_integrate_rejects_bad_steps():
         integrate(plant.rhs, 0.0, [0.0] * 4, [0.0], 1e-3, 0)
     with pytest.raises(ValueError, match="dt"):
         integrate(plant.rhs, 0.0, [0.0] * 4, [0.0], 0.0, 1)
+
+
+@pytest.mark.parametrize("x,u", [([0.1, 0.3, 0.2, -0.5], 2.0), ([0.0, 0.0, 0.0, 0.0], 0.0), ([0.6, 0.0, 0.78, 1e-4], 3.3)])
+def test_unrolled_advance_is_the_same_rk4(x, u):
+    """SeaPlant.advance (the rig's hot path) computes exactly what integrate(rhs) computes."""
+    plant = SeaPlant()
+    for substeps in (1, 10, 30):
+        assert plant.advance(x, [u], 1e-3, substeps) == integrate(plant.rhs, 0.0, x, [u], 1e-3, substeps)

@@ -1,9 +1,17 @@
-"""The bus trace: every frame on the bus, in bus order, written with python-can's writers.
+"""The bus trace: every frame the controller's interface sees, in order, written with python-can's
+writers — what ``candump`` on the controller's interface would record.
 
-The recorder is one more node on the bus that only listens. It stamps each frame (simulated time
-in lockstep runs, so traces plot on the experiment's time axis; wall time since start otherwise),
-marks frames the controller sent as transmitted (``T``) and the rest as received (``R``), as
-``candump`` on the controller's interface would, and keeps the run's ``trace_digest``.
+The controller loop reports each frame it sends or receives (:meth:`TraceRecorder.on_frame`); the
+causal structure of the protocol (the rig answers a SYNC with its frames, encoder frame last, and
+the controller sends its command only after that) makes this order the bus order, so the trace
+is the same whichever transport carried it. The recorder can also listen on a bus of its own
+(:meth:`drain`), as a third node would.
+
+Lockstep traces are stamped with simulated time (SYNC count x period), so they plot on the
+experiment's time axis; real-time traces with wall time since the recorder started. In real time
+the frames are buffered and written while the loop waits for its next deadline
+(:meth:`service`), so file I/O never delays a tick. Frames the controller sent are marked ``T``,
+the rest ``R``.
 
 ``trace_digest`` = SHA-256 over, for every frame in order, the 11-bit id as 4 big-endian bytes,
 the DLC as 1 byte and the data bytes. Timestamps are excluded: equal digests mean identical runs.
@@ -39,24 +47,26 @@ def digest_frames(frames: Iterable[can.Message]) -> str:
 
 
 class TraceRecorder:
-    """Record everything *bus* receives into *path*.
+    """Record frames into *path*.
 
-    :param bus: a listen-only connection to the bus (its own frames are never sent).
+    :param bus: a listen-only connection for :meth:`drain` (``None`` when fed by the loop).
     :param path: trace file; the writer is chosen by extension (``.log`` candump, ``.asc``, ``.blf``,
         ``.csv``) through :func:`can.Logger`.
-    :param tx_ids: ids sent by the controller (written as ``T``).
+    :param tx_ids: ids sent by the controller (written as ``T``) for frames from :meth:`drain`.
     :param sim_period_s: stamp frames with simulated time (SYNC count x period) if given, else
         wall time since the recorder started.
+    :param deferred: buffer frames and write them in :meth:`service` / :meth:`close`.
     :param channel: channel name written into the trace.
     """
 
-    def __init__(self, bus: can.BusABC, path: str | Path, *, tx_ids: Iterable[int],
-                 sim_period_s: float | None = None, channel: str = "canrig") -> None:
+    def __init__(self, bus: can.BusABC | None, path: str | Path, *, tx_ids: Iterable[int] = (),
+                 sim_period_s: float | None = None, deferred: bool = False, channel: str = "canrig") -> None:
         self.bus = bus
         self.path = Path(path)
         self.writer = can.Logger(str(self.path))
         self.tx_ids = frozenset(tx_ids)
         self.sim_period_s = sim_period_s
+        self.deferred = deferred
         self.channel = channel
         self.counts: Counter[str] = Counter()
         self.frames = 0
@@ -65,7 +75,8 @@ class TraceRecorder:
         self._sync_id = get_codec()["SYNC"].frame_id
         self._syncs = 0
         self._last_t = -1e-6
-        self._t0 = time.monotonic()
+        self._t0 = time.perf_counter()
+        self._pending: list[can.Message] = []
         self._closed = False
 
     @property
@@ -75,29 +86,54 @@ class TraceRecorder:
 
     def _stamp(self, msg: can.Message) -> float:
         if self.sim_period_s is None:
-            t = time.monotonic() - self._t0
+            t = time.perf_counter() - self._t0
         else:
             if msg.arbitration_id == self._sync_id:
                 t = self._syncs * self.sim_period_s
                 self._syncs += 1
             else:
                 t = self._last_t
-            t = max(t, self._last_t + 1e-6)
+        t = max(t, self._last_t + 1e-6)
         self._last_t = t
         return t
 
-    def record(self, msg: can.Message) -> None:
-        """Write one frame."""
+    def on_frame(self, msg: can.Message, tx: bool) -> None:
+        """A frame the controller sent (*tx*) or received."""
         msg.timestamp = self._stamp(msg)
+        msg.is_rx = not tx
         msg.channel = self.channel
-        msg.is_rx = msg.arbitration_id not in self.tx_ids
-        self.writer.on_message_received(msg)
-        self._digest.update(frame_digest_bytes(msg))
-        self.counts[self._names.get(msg.arbitration_id, f"0x{msg.arbitration_id:03X}")] += 1
         self.frames += 1
+        self._digest.update(frame_digest_bytes(msg))
+        if self.deferred:
+            self._pending.append(msg)
+        else:
+            self._write(msg)
+
+    def _write(self, msg: can.Message) -> None:
+        self.writer.on_message_received(msg)
+        self.counts[self._names.get(msg.arbitration_id, f"0x{msg.arbitration_id:03X}")] += 1
+
+    def service(self, budget_s: float) -> None:
+        """Write buffered frames while *budget_s* seconds last (about 10 us per frame)."""
+        pending = self._pending
+        if not pending:
+            return
+        end = time.perf_counter() + budget_s - 50e-6
+        i = 0
+        n = len(pending)
+        while i < n:
+            self._write(pending[i])
+            i += 1
+            if not i % 8 and time.perf_counter() > end:
+                break
+        del pending[:i]
+
+    def record(self, msg: can.Message) -> None:
+        """Write one frame heard on :attr:`bus` (direction from :attr:`tx_ids`)."""
+        self.on_frame(msg, msg.arbitration_id in self.tx_ids)
 
     def drain(self) -> int:
-        """Record every frame already queued, without blocking; returns how many."""
+        """Record every frame already queued on :attr:`bus`, without blocking; returns how many."""
         n = 0
         recv = self.bus.recv
         while True:
@@ -108,9 +144,13 @@ class TraceRecorder:
             n += 1
 
     def close(self) -> None:
-        """Record what is left and flush the file (idempotent)."""
+        """Write what is buffered (and queued on the bus) and flush the file (idempotent)."""
         if self._closed:
             return
-        self.drain()
+        if self.bus is not None:
+            self.drain()
+        for msg in self._pending:
+            self._write(msg)
+        self._pending.clear()
         self.writer.stop()
         self._closed = True

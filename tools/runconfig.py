@@ -22,8 +22,15 @@ from rig_sim.config import RigSetup, rig_setup_from_doc
 
 __all__ = ["RunParams", "Resolved", "resolve", "write_config", "MODES", "BUSES"]
 
-MODES = ("lockstep",)
-BUSES = ("virtual",)
+#: ``lockstep``: SYNC k+1 as soon as command k is out; ``realtime``: SYNC k at t0 + k period.
+MODES = ("lockstep", "realtime")
+#: ``virtual``: python-can's in-process bus; ``remote``: a python-can-remote server started on
+#: 127.0.0.1 for the run; ``external``: a bus given by ``interface``/``channel`` (or python-can's
+#: own configuration), e.g. socketcan/vcan0, or remote/ws://127.0.0.1:PORT/ of a running server.
+BUSES = ("virtual", "remote", "external")
+#: ``inproc``: the rig in this process; ``process``: the rig as a child process; ``none``: no rig
+#: (something else answers on the bus: another rig process, a real drive).
+RIGS = ("inproc", "process", "none")
 
 
 @dataclass(frozen=True)
@@ -32,8 +39,15 @@ class RunParams:
 
     plant: str = "sea"
     law: str = "rise-fir"
-    mode: Literal["lockstep"] = "lockstep"
-    bus: Literal["virtual"] = "virtual"
+    mode: Literal["lockstep", "realtime"] = "lockstep"
+    bus: Literal["virtual", "remote", "external"] = "virtual"
+    rig: Literal["inproc", "process", "none"] = "inproc"
+    #: python-can interface of an ``external`` bus ("" = python-can's configuration decides).
+    interface: str = ""
+    #: python-can channel of an ``external`` bus.
+    channel: str = ""
+    #: Bit rate passed to python-can for an ``external`` bus (0 = the interface's default).
+    bitrate: int = 0
     #: Length of the experiment (s); ticks = round(duration_s * rate_hz).
     duration_s: float = 5.0
     #: Control rate = SYNC rate (Hz).
@@ -48,6 +62,13 @@ class RunParams:
         require(self.duration_s > 0, "duration_s", self.duration_s, "must be > 0")
         require(10.0 <= self.rate_hz <= 10000.0, "rate_hz", self.rate_hz, "must be in [10, 10000] Hz")
         require(self.seed >= 0, "seed", self.seed, "must be >= 0")
+        require(not (self.bus == "virtual" and self.rig == "process"), "rig", self.rig,
+                "a rig process cannot join the in-process virtual bus: use bus = \"remote\" or an interface")
+        require(not (self.bus == "virtual" and self.rig == "none"), "rig", self.rig,
+                "with rig = \"none\" something else must answer: give an external bus (interface, channel)")
+        require(self.bus == "external" or not (self.interface or self.channel), "interface", self.interface,
+                f"interface/channel apply to bus = \"external\" only (bus is {self.bus!r})")
+        require(self.bitrate >= 0, "bitrate", self.bitrate, "must be >= 0")
 
     @property
     def period_s(self) -> float:
@@ -95,6 +116,7 @@ def resolve(config_file: str | Path | None = None, overrides: dict[str, Any] | N
             run_table[key] = value
     if "plant" in run_table and "law" not in run_table and run_table["plant"] in APPS:
         run_table["law"] = laws_for(run_table["plant"])[0]
+    _default_topology(run_table)
     run = bind(RunParams, run_table, name="run", file=config_file, source=source)
     doc["run"] = to_table(run)
     rig = rig_setup_from_doc(doc, file=config_file, source=source)
@@ -103,6 +125,21 @@ def resolve(config_file: str | Path | None = None, overrides: dict[str, Any] | N
     full.update(rig.to_doc())
     full.update(ctrl.to_doc())
     return Resolved(run=run, rig=rig, controller=ctrl, doc=full)
+
+
+def _default_topology(run: dict[str, Any]) -> None:
+    """Fill ``rig`` and ``bus`` from the mode when not given: lockstep -> in-process rig on the
+    virtual bus; real time -> a rig process on a python-can-remote server; an interface given ->
+    the external bus."""
+    if "rig" not in run:
+        run["rig"] = "process" if run.get("mode") == "realtime" else "inproc"
+    if "bus" not in run:
+        if run.get("interface") or run.get("channel"):
+            run["bus"] = "external"
+        elif run["rig"] == "none":
+            run["bus"] = "external"
+        else:
+            run["bus"] = "virtual" if run["rig"] == "inproc" else "remote"
 
 
 def write_config(doc: dict[str, Any], path: str | Path) -> None:

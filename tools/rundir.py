@@ -35,14 +35,16 @@ def build_metrics(resolved: Resolved, result: Any, *, trace_digest: str, trace: 
         "law": run.law,
         "mode": run.mode,
         "bus": run.bus,
+        "rig_mode": run.rig,
         "rate_hz": run.rate_hz,
         "duration_s": run.duration_s,
         "seed": run.seed,
         "ticks": result.ticks,
         "ticks_planned": run.ticks,
-        "completed": result.ticks == run.ticks and not result.faulted and not result.interrupted,
+        "completed": not result.faulted and not result.interrupted,
         "interrupted": result.interrupted,
         "deadline_misses": result.deadline_misses,
+        "late_commands": (rig or {}).get("late_commands"),
         "trace_digest": trace_digest,
         "faults": result.faults + ([{"reason": "refused", "tick": None, "node": None, "detail": result.refused}]
                                    if result.refused else []),
@@ -54,6 +56,7 @@ def build_metrics(resolved: Resolved, result: Any, *, trace_digest: str, trace: 
         "trace": trace,
         "rig": rig,
         "joints": [joint_metrics(result.columns, result.rows, j) for j in joints],
+        **({"loop": result.loop} if result.loop is not None else {}),
     }
 
 

@@ -1,28 +1,38 @@
-"""One run, end to end: buses, rig, recorder, controller loop, run folder.
+"""One run, end to end: bus, rig, trace, controller loop, run folder.
 
-Lockstep on the ``virtual`` bus: the controller, the rig and the recorder are three python-can
-``virtual`` bus connections on a fresh channel in this process. Every byte between controller and
-rig is a real CAN frame through that bus; the rig is serviced while the controller waits.
+Topologies (``[run]`` ``mode``/``rig``/``bus``):
+
+- lockstep, rig ``inproc``: the rig is serviced in this thread while the controller waits;
+- real time, rig ``inproc``: the rig serves its own bus connection in a thread of this process;
+- rig ``process``: ``python -m rig_sim`` as a child process on the same bus;
+- rig ``none``: nothing is started; whatever answers on the bus is the rig (hardware in the loop).
+
+The bus is a fresh ``virtual`` channel, a python-can-remote server started on 127.0.0.1 for the
+run (a child process), or an external python-can bus. The trace is what the controller's
+interface sees (:class:`tools.recorder.TraceRecorder` fed by the loop). Every child process is
+stopped by its PID when the run ends, however it ends; Ctrl-C still shuts the drives down and
+writes the complete run folder.
 """
 
 from __future__ import annotations
 
-import uuid
+import json
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import can
-
 from firmware_py.config import build_app
-from firmware_py.encode import CommandFrames
-from firmware_py.loop import LockstepLoop, LoopResult
+from firmware_py.loop import ControlLoop, LockstepLoop, LoopResult
+from firmware_py.realtime import RealtimeLoop
 from rig_sim.node import RigNode
 from rig_sim.service import RigService
+from tools.buses import BusSpec
+from tools.procs import Children, python_module
 from tools.recorder import TraceRecorder
 from tools.rundir import build_metrics, write_run_folder
-from tools.runconfig import Resolved
+from tools.runconfig import Resolved, write_config
 
 __all__ = ["RunOutcome", "run"]
 
@@ -43,40 +53,114 @@ class RunOutcome:
         return 1 if self.result.faulted else 0
 
 
+class _InprocRig:
+    """The rig in this process, on its own bus connection."""
+
+    def __init__(self, resolved: Resolved, spec: BusSpec, threaded: bool) -> None:
+        self.bus = spec.open()
+        self.service = RigService(self.bus, RigNode(resolved.rig))
+        self.service.start()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        if threaded:
+            self._thread = threading.Thread(target=self.service.serve, args=(self._stop, 0.01),
+                                            name="rig", daemon=True)
+            self._thread.start()
+
+    def metrics(self) -> dict[str, Any]:
+        return self.service.metrics()
+
+    def stop(self) -> None:
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join(5.0)
+        else:
+            self.service.service()
+        self.bus.shutdown()
+
+
+def _start_bus(resolved: Resolved, children: Children, out_dir: Path) -> BusSpec:
+    run = resolved.run
+    if run.bus == "virtual":
+        return BusSpec.virtual()
+    if run.bus == "remote":
+        server = children.start("bus server", python_module("tools.busserver"), out_dir / "busserver.log",
+                                capture_stdout=True)
+        url = server.readline(timeout_s=20.0)
+        return BusSpec("remote", "remote", url)
+    return BusSpec("external", run.interface, run.channel, run.bitrate)
+
+
+def _start_rig_process(children: Children, spec: BusSpec, out_dir: Path) -> Path:
+    rig_dir = out_dir / "rig"
+    children.start("rig", python_module("rig_sim", "--config", str(out_dir / "config.toml"), "--out",
+                                        str(rig_dir), *spec.argv()), out_dir / "rig.log")
+    return rig_dir / "rig-metrics.json"
+
+
 def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] | None = None) -> RunOutcome:
-    """Run *resolved* in lockstep on a fresh virtual channel and write the run folder *out_dir*."""
+    """Run *resolved* and write the run folder *out_dir*.
+
+    :raises OSError: if a bus cannot be opened or a child process cannot start (nothing is left
+        running).
+    """
+    run_p = resolved.run
     out_dir.mkdir(parents=True, exist_ok=True)
-    channel = f"canrig-{uuid.uuid4().hex[:12]}"
-    buses: list[can.BusABC] = []
+    write_config(resolved.doc, out_dir / "config.toml")
+    realtime = run_p.mode == "realtime"
+    children = Children()
+    buses: list[Any] = []
+    inproc: _InprocRig | None = None
+    recorder: TraceRecorder | None = None
+    rig_metrics_file: Path | None = None
+    result: LoopResult | None = None
     try:
-        ctrl_bus = can.Bus(interface="virtual", channel=channel)
+        spec = _start_bus(resolved, children, out_dir)
+        ctrl_bus = spec.open()
         buses.append(ctrl_bus)
-        rig_bus = can.Bus(interface="virtual", channel=channel)
-        buses.append(rig_bus)
-        rec_bus = can.Bus(interface="virtual", channel=channel)
-        buses.append(rec_bus)
         app = build_app(resolved.controller)
-        recorder = TraceRecorder(rec_bus, out_dir / "trace.log", tx_ids=CommandFrames(app.node_ids).tx_ids,
-                                 sim_period_s=resolved.run.period_s)
-        try:
-            rig = RigService(rig_bus, RigNode(resolved.rig))
-            rig.start()
-
-            def idle() -> None:
-                rig.service()
-                recorder.drain()
-
-            loop = LockstepLoop(ctrl_bus, app, rate_hz=resolved.run.rate_hz, ticks=resolved.run.ticks,
-                                params=resolved.controller.controller, idle=idle, progress=progress)
-            result = loop.run()
-            rig.service()
-        finally:
-            recorder.close()
-        trace = {"file": recorder.path.name, "frames": recorder.frames, "per_message": dict(sorted(recorder.counts.items()))}
-        metrics = build_metrics(resolved, result, trace_digest=recorder.trace_digest, trace=trace,
-                                rig=rig.metrics(), joints=app.joints)
-        write_run_folder(out_dir, resolved, result, metrics, app.joints)
-        return RunOutcome(out_dir=out_dir, metrics=metrics, result=result)
+        recorder = TraceRecorder(None, out_dir / "trace.log", deferred=realtime,
+                                 sim_period_s=None if realtime else run_p.period_s)
+        idle = None
+        if run_p.rig == "inproc":
+            inproc = _InprocRig(resolved, spec, threaded=realtime)
+            if not realtime:
+                idle = inproc.service.service
+        elif run_p.rig == "process":
+            rig_metrics_file = _start_rig_process(children, spec, out_dir)
+        common: dict[str, Any] = dict(
+            rate_hz=run_p.rate_hz, ticks=run_p.ticks, params=resolved.controller.controller,
+            boot="reset" if run_p.rig == "none" else "wait", sink=recorder, idle=idle, progress=progress,
+            should_abort=children.dead if children.started else None,
+        )
+        loop: ControlLoop
+        if realtime:
+            loop = RealtimeLoop(ctrl_bus, app, realtime=resolved.controller.realtime, **common)
+        else:
+            loop = LockstepLoop(ctrl_bus, app, **common)
+        result = loop.run()
     finally:
+        if inproc is not None:
+            inproc.stop()
         for bus in buses:
             bus.shutdown()
+        if recorder is not None:
+            recorder.close()
+        children.stop_all()
+    rig_metrics = inproc.metrics() if inproc is not None else _read_json(rig_metrics_file)
+    trace = {"file": recorder.path.name, "frames": recorder.frames, "per_message": dict(sorted(recorder.counts.items()))}
+    metrics = build_metrics(resolved, result, trace_digest=recorder.trace_digest, trace=trace,
+                            rig=rig_metrics, joints=app.joints)
+    if children.exit_codes:
+        metrics["children"] = children.exit_codes
+    write_run_folder(out_dir, resolved, result, metrics, app.joints)
+    return RunOutcome(out_dir=out_dir, metrics=metrics, result=result)
+
+
+def _read_json(path: Path | None) -> dict[str, Any] | None:
+    if path is None or not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None

@@ -38,22 +38,35 @@ def nonneg_int(text: str) -> int:
 
 
 class Progress:
-    """A one-line progress bar on stderr (only when stderr is a terminal, unless forced)."""
+    """Progress on stderr: a live bar on a terminal, else a line every *every_s* seconds.
 
-    def __init__(self, label: str, enabled: bool | None = None) -> None:
+    :param enabled: ``False`` silences it; ``None`` (default) shows it.
+    """
+
+    def __init__(self, label: str, enabled: bool | None = None, every_s: float = 2.0) -> None:
         self.label = label
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.enabled = True if enabled is None else enabled
+        self.tty = sys.stderr.isatty()
+        self.every_s = every_s
         self._t0 = time.monotonic()
+        self._last = self._t0
         self._shown = False
 
     def __call__(self, done: int, total: int) -> None:
         if not self.enabled:
             return
+        now = time.monotonic()
         frac = done / total if total else 1.0
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r{self.label} [{bar:<30}] {done}/{total} ticks {time.monotonic() - self._t0:5.1f} s")
+        if self.tty:
+            bar = "#" * int(30 * frac)
+            sys.stderr.write(f"\r{self.label} [{bar:<30}] {done}/{total} ticks {now - self._t0:5.1f} s")
+            self._shown = True
+        elif now - self._last >= self.every_s:
+            sys.stderr.write(f"{self.label}: {done}/{total} ticks ({100 * frac:.0f} %), {now - self._t0:.1f} s\n")
+            self._last = now
+        else:
+            return
         sys.stderr.flush()
-        self._shown = True
 
     def close(self) -> None:
         if self._shown:

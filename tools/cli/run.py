@@ -8,7 +8,7 @@ from pathlib import Path
 
 from firmware_py.apps import APPS, laws_for
 from tools.cli.common import Progress, format_metrics, nonneg_int, positive_float
-from tools.runconfig import BUSES, MODES, resolve
+from tools.runconfig import BUSES, MODES, RIGS, resolve
 from tools.rundir import default_run_dir
 
 __all__ = ["add_subparser", "run_and_report"]
@@ -32,8 +32,22 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--plant", choices=sorted(APPS), help="plant the rig simulates (default: sea)")
     p.add_argument("--law", choices=all_laws, help="control law (default: the plant's first, rise-fir for sea)")
-    p.add_argument("--mode", choices=MODES, help="lockstep: SYNC k+1 as soon as command k is out (default)")
-    p.add_argument("--bus", choices=BUSES, help="virtual: python-can's in-process virtual bus (default)")
+    p.add_argument("--mode", choices=MODES,
+                   help="lockstep (default): SYNC k+1 as soon as command k is out; realtime: SYNC k at "
+                        "t0 + k/rate on the monotonic clock")
+    p.add_argument("--rig", choices=RIGS,
+                   help="inproc: the rig in this process (default for lockstep); process: the rig as a child "
+                        "process (default for realtime); none: something else answers on the bus")
+    p.add_argument("--bus", choices=BUSES,
+                   help="virtual: python-can's in-process bus (default with an inproc rig); remote: a "
+                        "python-can-remote server on 127.0.0.1 started for the run (default with a rig "
+                        "process); external: the bus given by --interface/--channel")
+    p.add_argument("-i", "--interface", metavar="INTERFACE",
+                   help="python-can interface of an external bus, e.g. socketcan, or remote to join a running "
+                        "server (implies --bus external)")
+    p.add_argument("-c", "--channel", metavar="CHANNEL",
+                   help="python-can channel of an external bus, e.g. vcan0, can0, ws://127.0.0.1:54701/")
+    p.add_argument("-b", "--bitrate", type=int, metavar="BITRATE", help="bit rate for an external bus")
     p.add_argument("--duration", type=positive_float, metavar="S", help="experiment length in seconds (default 5)")
     p.add_argument("--rate", type=positive_float, metavar="HZ", help="control and SYNC rate (default 1000)")
     p.add_argument("--seed", type=nonneg_int, metavar="N", help="seed of the rig's RNG (default 0)")
@@ -50,7 +64,7 @@ def run_and_report(overrides: dict, config: Path | None, out: Path | None, quiet
 
     resolved = resolve(config, overrides)
     out_dir = out if out is not None else default_run_dir(resolved.run.plant, resolved.run.law)
-    progress = Progress(f"{resolved.run.plant}/{resolved.run.law}", enabled=None if not quiet else False)
+    progress = Progress(f"{resolved.run.plant}/{resolved.run.law}", enabled=False if quiet else None)
     try:
         outcome = session.run(resolved, out_dir, progress=progress)
     finally:
@@ -67,6 +81,10 @@ def run_and_report(overrides: dict, config: Path | None, out: Path | None, quiet
 
 
 def _main(args: argparse.Namespace) -> int:
-    overrides = {"plant": args.plant, "law": args.law, "mode": args.mode, "bus": args.bus,
+    bus = args.bus
+    if bus is None and (args.interface or args.channel):
+        bus = "external"
+    overrides = {"plant": args.plant, "law": args.law, "mode": args.mode, "rig": args.rig, "bus": bus,
+                 "interface": args.interface, "channel": args.channel, "bitrate": args.bitrate,
                  "duration_s": args.duration, "rate_hz": args.rate, "seed": args.seed}
     return run_and_report(overrides, args.config, args.out, args.quiet)

@@ -1,0 +1,132 @@
+"""The real-time loop: SYNC k leaves at ``t0 + k * period`` on the monotonic clock.
+
+Per tick: wait for the deadline (sleep, then spin: :class:`~firmware_py.scheduler.Scheduler`),
+send SYNC k, wait for the tick's feedback until the next deadline, run the application and send
+the commands. The SYNC is the clock, as a hardware SYNC timer would be: a tick whose feedback has
+not arrived by the next deadline sends no command (the drives hold their torque) and counts as a
+deadline miss; ``max_missed_feedback`` such ticks in a row fault the run. A tick that overruns
+the next deadline is handled by the overrun policy (default ``skip``: never burst).
+
+The garbage collector stays out of the loop: a full collection, then ``gc.freeze()`` and
+``gc.disable()`` after start-up, ``gc.enable()`` after the last tick. Optionally the loop runs
+under SCHED_FIFO; it always sleeps before it spins, so RT throttling never kicks in.
+
+Statistics per tick (seconds, summarised in microseconds in :attr:`LoopResult.loop`):
+``lateness`` (SYNC sent minus its deadline), ``roundtrip`` (SYNC sent to the last feedback frame
+received), ``compute`` (last feedback frame in to last command frame out).
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import time
+from typing import Any
+
+from firmware_py.errors import DriveFault
+from firmware_py.loop import ControlLoop
+from firmware_py.scheduler import Overrun, RealtimeParams, Scheduler
+from firmware_py.stats import summary_us
+
+__all__ = ["RealtimeLoop"]
+
+
+class RealtimeLoop(ControlLoop):
+    """Fixed-rate loop against wall time. Extra keyword argument: ``realtime`` (:class:`RealtimeParams`);
+    the injected ``clock`` should be ``time.perf_counter`` or another monotonic clock."""
+
+    def __init__(self, *args: Any, realtime: RealtimeParams | None = None,
+                 sleep=time.sleep, **kwargs: Any) -> None:
+        kwargs.setdefault("clock", time.perf_counter)
+        super().__init__(*args, **kwargs)
+        self.rt = realtime or RealtimeParams()
+        self.scheduler = Scheduler(self.period_s, spin_s=self.rt.spin_us * 1e-6, policy=self.rt.overrun,
+                                   clock=self.clock, sleep=sleep)
+        self.lateness: list[float] = []
+        self.roundtrip: list[float] = []
+        self.compute: list[float] = []
+        self.missed_feedback = 0
+        self.late_commands_sent = 0
+        self.sched_fifo = False
+
+    def _enter_realtime(self) -> None:
+        prio = self.rt.sched_fifo_priority
+        if prio:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+                self.sched_fifo = True
+            except (OSError, AttributeError) as exc:
+                raise DriveFault(f"cannot enter SCHED_FIFO priority {prio}: {exc}") from None
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+
+    def _leave_realtime(self) -> None:
+        gc.enable()
+        gc.unfreeze()
+        if self.sched_fifo:
+            try:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                pass
+
+    def _housekeeping(self, budget_s: float) -> None:
+        if self.sink is not None:
+            self.sink.service(budget_s)
+
+    def _run_ticks(self) -> None:
+        sched, clock, sup = self.scheduler, self.clock, self.supervisor
+        lateness, roundtrip, compute = self.lateness, self.roundtrip, self.compute
+        self._enter_realtime()
+        try:
+            sched.start(clock() + 2 * self.period_s)
+            k = 0
+            consecutive_missing = 0
+            while k < self.ticks:
+                lateness.append(sched.wait(sched.deadline(k), self._housekeeping))
+                t_sync = clock()
+                self._begin_tick(k)
+                next_deadline = sched.deadline(k + 1)
+                if self._pump_until(self._feedback_complete, next_deadline) and not sup.faulted:
+                    t_in = clock()
+                    self._finish_tick(k)
+                    t_out = clock()
+                    roundtrip.append(t_in - t_sync)
+                    compute.append(t_out - t_in)
+                    if t_out > next_deadline:
+                        self.late_commands_sent += 1
+                    consecutive_missing = 0
+                else:
+                    if sup.faulted:
+                        raise DriveFault(sup.faults[-1]["detail"])
+                    self.missed_feedback += 1
+                    consecutive_missing += 1
+                    if consecutive_missing >= self.rt.max_missed_feedback:
+                        sup.fault("feedback_timeout", k, detail=f"no feedback for {consecutive_missing} "
+                                  f"consecutive ticks (limit {self.rt.max_missed_feedback})",
+                                  detection_ticks=consecutive_missing)
+                        raise DriveFault(sup.faults[-1]["detail"])
+                self._report_progress(k)
+                try:
+                    k = sched.next_tick(k, clock())
+                except Overrun as exc:
+                    sup.fault("overrun", k, detail=str(exc))
+                    raise DriveFault(str(exc)) from None
+        finally:
+            self._leave_realtime()
+            self.result.deadline_misses = sched.misses + self.missed_feedback
+            self.result.loop = self.statistics()
+
+    def statistics(self) -> dict[str, Any]:
+        """Loop statistics for ``metrics.json`` (``loop``)."""
+        return {
+            "lateness_us": summary_us(self.lateness),
+            "compute_us": summary_us(self.compute),
+            "roundtrip_us": summary_us(self.roundtrip),
+            "skipped_ticks": self.scheduler.misses,
+            "missed_feedback": self.missed_feedback,
+            "late_commands_sent": self.late_commands_sent,
+            "overrun_policy": self.rt.overrun,
+            "spin_us": self.rt.spin_us,
+            "sched_fifo": self.sched_fifo,
+        }

@@ -1,0 +1,123 @@
+"""Child processes of a run (bus server, rig): started in their own session, always stopped.
+
+Children get their own process group, so a Ctrl-C in the terminal reaches only canrig, which then
+shuts the drives down over the bus before it stops the children itself (SIGINT, then SIGTERM, then
+SIGKILL). Every child is stopped by its PID on the way out, also when the run fails.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+__all__ = ["ChildProcess", "Children", "python_module"]
+
+
+def python_module(module: str, *args: str) -> list[str]:
+    """argv that runs ``python -m module args`` with this interpreter."""
+    return [sys.executable, "-m", module, *args]
+
+
+class ChildProcess:
+    """One child process.
+
+    :param name: for messages (``rig``, ``bus server``).
+    :param argv: command line.
+    :param log: file receiving the child's stderr (and stdout unless *capture_stdout*).
+    :param capture_stdout: read the child's stdout through :meth:`readline`.
+    """
+
+    def __init__(self, name: str, argv: Sequence[str], log: Path, capture_stdout: bool = False) -> None:
+        self.name = name
+        self.argv = list(argv)
+        self.log_path = log
+        self._log = open(log, "ab")
+        self.proc = subprocess.Popen(
+            self.argv, stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE if capture_stdout else self._log, stderr=self._log,
+            start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+        self.pid = self.proc.pid
+
+    def readline(self, timeout_s: float) -> str:
+        """The next stdout line; raises :class:`RuntimeError` if the child exits or times out."""
+        import selectors
+
+        assert self.proc.stdout is not None
+        sel = selectors.DefaultSelector()
+        sel.register(self.proc.stdout, selectors.EVENT_READ)
+        try:
+            if not sel.select(timeout_s):
+                raise RuntimeError(f"{self.name} (pid {self.pid}) said nothing within {timeout_s:g} s; see {self.log_path}")
+            line = self.proc.stdout.readline().decode().strip()
+        finally:
+            sel.close()
+        if not line:
+            raise RuntimeError(f"{self.name} (pid {self.pid}) exited with {self.proc.wait()}; see {self.log_path}")
+        return line
+
+    def exited(self) -> int | None:
+        """Exit status if the child has ended, else ``None``."""
+        return self.proc.poll()
+
+    def stop(self, grace_s: float = 5.0) -> int:
+        """SIGINT, then SIGTERM, then SIGKILL, each after *grace_s*; returns the exit status."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.proc.poll() is not None:
+                break
+            try:
+                os.kill(self.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.proc.wait(grace_s)
+            except subprocess.TimeoutExpired:
+                continue
+        code = self.proc.wait()
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
+        self._log.close()
+        return code
+
+
+class Children:
+    """The children of one run, stopped in reverse order of start."""
+
+    def __init__(self) -> None:
+        self.started: list[ChildProcess] = []
+        self.exit_codes: dict[str, int] = {}
+
+    def start(self, name: str, argv: Sequence[str], log: Path, capture_stdout: bool = False) -> ChildProcess:
+        child = ChildProcess(name, argv, log, capture_stdout)
+        self.started.append(child)
+        return child
+
+    def dead(self) -> str | None:
+        """A message naming the first child that exited early, else ``None``."""
+        for child in self.started:
+            code = child.exited()
+            if code is not None:
+                return f"{child.name} process (pid {child.pid}) exited with status {code}; see {child.log_path}"
+        return None
+
+    def stop_all(self) -> None:
+        """Stop every child (idempotent)."""
+        while self.started:
+            child = self.started.pop()
+            self.exit_codes[child.name] = child.stop()
+
+    def wait_until(self, predicate, timeout_s: float, poll_s: float = 0.02) -> bool:
+        """Poll *predicate* until true or *timeout_s*; False if a child died meanwhile."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            if self.dead():
+                return False
+            time.sleep(poll_s)
+        return predicate()
