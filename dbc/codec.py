@@ -1,99 +1,62 @@
 """Frame codec built from the DBC.
 
-A :class:`MessageCodec` encodes and decodes one message with its signals as a tuple in DBC order.
-For protected messages (those with a ``crc`` signal in the last byte) the CRC is not part of the
-tuple: :meth:`MessageCodec.encode` seals the frame and :meth:`MessageCodec.decode` checks it.
+A :class:`~dbc.message_codec.MessageCodec` encodes and decodes one message with its signals as a
+tuple in DBC order. For protected messages (those with a ``crc`` signal in the last byte) the CRC
+is not part of the tuple: ``encode`` seals the frame and ``decode`` checks it.
 
-The codec is a thin layer over cantools; both ends use it for every frame they send or receive.
+:func:`get_codec` returns the codec both ends use for every frame they send or receive. Its
+backends:
+
+``compiled`` (the default)
+    per-message functions generated once from the DBC at load time (:mod:`dbc.compiled`),
+    ``struct``-based where the layout allows, bit-level otherwise; proven bit-identical to cantools
+    by the test suite and several times faster (``canrig bench`` measures by how much);
+``bits``
+    the compiled codec with the bit-level strategy forced on every message (for tests and
+    benchmarks: it is what any future, awkward layout would get);
+``cantools``
+    the reference: cantools encodes and decodes (:mod:`dbc.cantools_codec`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from functools import lru_cache
 
 import cantools
 
 from dbc import load_database
-from dbc.e2e import crc8
-from dbc.errors import FrameError
+from dbc.cantools_codec import CantoolsMessageCodec
+from dbc.compiled import compile_message
+from dbc.message_codec import MessageCodec, Value
 
-__all__ = ["MessageCodec", "Codec", "get_codec"]
+__all__ = ["BACKENDS", "MessageCodec", "Codec", "get_codec", "Value"]
 
-Value = int | float
+#: Names accepted by :func:`get_codec` and :class:`Codec`.
+BACKENDS = ("compiled", "bits", "cantools")
 
 
-class MessageCodec:
-    """Encoder/decoder of one DBC message.
-
-    :param message: the cantools message definition.
-    """
-
-    def __init__(self, message: cantools.database.can.Message) -> None:
-        self._msg = message
-        self.name: str = message.name
-        self.frame_id: int = message.frame_id
-        self.length: int = message.length
-        names = [s.name for s in message.signals]
-        self.protected: bool = bool(names) and names[-1] == "crc"
-        if "crc" in names and not self.protected:
-            raise ValueError(f"{self.name}: the crc signal must be the last signal")
-        if self.protected:
-            crc_sig = message.get_signal_by_name("crc")
-            if crc_sig.start != 8 * (self.length - 1) or crc_sig.length != 8:
-                raise ValueError(f"{self.name}: the crc signal must fill the last byte")
-        #: Signal names in tuple order (``crc`` excluded).
-        self.signals: tuple[str, ...] = tuple(n for n in names if n != "crc")
-        self._ranges = {
-            s.name: (s.minimum, s.maximum) for s in message.signals if s.name != "crc"
-        }
-
-    def encode(self, values: Sequence[Value]) -> bytes:
-        """Encode physical *values* (in :attr:`signals` order) into the frame payload.
-
-        :raises ValueError: if the number of values is wrong or a value is outside the signal's
-            DBC range (the message names signal, value and range).
-        """
-        if len(values) != len(self.signals):
-            raise ValueError(
-                f"{self.name}: expected {len(self.signals)} values {self.signals}, got {len(values)}"
-            )
-        data = dict(zip(self.signals, values))
-        for name, value in data.items():
-            lo, hi = self._ranges[name]
-            if (lo is not None and value < lo) or (hi is not None and value > hi):
-                raise ValueError(f"{self.name}.{name} = {value!r} is outside [{lo}, {hi}]")
-        if self.protected:
-            data["crc"] = 0
-        try:
-            payload = bytearray(self._msg.encode(data, scaling=True, strict=True))
-        except (cantools.database.EncodeError, ValueError, TypeError) as exc:
-            raise ValueError(f"{self.name}: cannot encode {data}: {exc}") from exc
-        if self.protected:
-            payload[-1] = crc8(self.frame_id, payload[:-1])
-        return bytes(payload)
-
-    def decode(self, data: bytes | bytearray) -> tuple[Value, ...]:
-        """Decode a payload into physical values (in :attr:`signals` order).
-
-        :raises FrameError: ``dlc`` if the length differs from the DBC, ``crc`` if the CRC fails.
-        """
-        if len(data) != self.length:
-            raise FrameError("dlc", f"{self.name} needs {self.length} bytes, got {len(data)}")
-        if self.protected and data[-1] != crc8(self.frame_id, data[:-1]):
-            raise FrameError("crc", f"{self.name}: CRC mismatch")
-        decoded = self._msg.decode(bytes(data), decode_choices=False, scaling=True)
-        return tuple(decoded[name] for name in self.signals)
+def _build(message: cantools.database.can.Message, backend: str) -> MessageCodec:
+    if backend == "cantools":
+        return CantoolsMessageCodec(message)
+    return compile_message(message, "auto" if backend == "compiled" else "bits")
 
 
 class Codec:
-    """Every message of the contract, by name and by frame id."""
+    """Every message of the contract, by name and by frame id.
 
-    def __init__(self, database: cantools.database.can.Database) -> None:
+    :param database: the cantools database.
+    :param backend: one of :data:`BACKENDS`.
+    :raises ValueError: for an unknown backend.
+    """
+
+    def __init__(self, database: cantools.database.can.Database, backend: str = "compiled") -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"codec backend {backend!r}: must be one of {', '.join(BACKENDS)}")
+        self.backend = backend
         self.by_name: dict[str, MessageCodec] = {}
         self.by_id: dict[int, MessageCodec] = {}
         for msg in database.messages:
-            mc = MessageCodec(msg)
+            mc = _build(msg, backend)
             self.by_name[mc.name] = mc
             self.by_id[mc.frame_id] = mc
 
@@ -102,6 +65,10 @@ class Codec:
 
 
 @lru_cache(maxsize=None)
-def get_codec() -> Codec:
-    """The codec of the canonical DBC (built once)."""
-    return Codec(load_database())
+def get_codec(backend: str = "compiled") -> Codec:
+    """The codec of the canonical DBC (built once per backend).
+
+    :param backend: ``compiled`` (the hot path), ``bits`` or ``cantools`` (the reference).
+    :raises ValueError: for an unknown backend.
+    """
+    return Codec(load_database(), backend)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from fastcrc import crc8 as _crc8
 
-__all__ = ["SYNC_COUNTER_MAX", "crc8", "sync_counter", "counter_delta"]
+__all__ = ["SYNC_COUNTER_MAX", "crc8", "crc8_id_seed", "crc8_continue", "CRC8_RESIDUE", "sync_counter", "counter_delta"]
 
 #: Largest SYNC counter value (CiA 301 object 0x1019 may be 2..240; we use 240).
 SYNC_COUNTER_MAX = 240
@@ -31,6 +31,26 @@ def crc8(arbitration_id: int, payload: bytes) -> int:
     :returns: the CRC, 0..255.
     """
     return _sae_j1850(bytes((arbitration_id & 0xFF, (arbitration_id >> 8) & 0xFF)) + bytes(payload))
+
+
+def crc8_id_seed(arbitration_id: int) -> int:
+    """The CRC over the identifier's two bytes alone, to continue with :func:`crc8_continue`.
+
+    ``crc8_continue(payload, crc8_id_seed(i)) == crc8(i, payload)``: the hot path computes the
+    seed once per message and saves building ``id bytes + payload`` for every frame.
+    """
+    return _sae_j1850(bytes((arbitration_id & 0xFF, (arbitration_id >> 8) & 0xFF)))
+
+
+#: ``crc8_continue(data, seed)``: the CRC-8/SAE-J1850 of the bytes before *data* (whose CRC is
+#: *seed*) followed by *data* (any bytes-like object). See :func:`crc8_id_seed`.
+crc8_continue = _sae_j1850
+
+#: The CRC of any intact protected frame *including* its CRC byte: ``crc8_continue(data,
+#: crc8_id_seed(i)) == CRC8_RESIDUE`` exactly when ``data[-1] == crc8(i, data[:-1])`` (appending
+#: one byte to the register is a bijection, so only the right CRC byte gives the residue; 0x3B,
+#: the catalogue's residue 0xC4 after the final XOR). Lets a receiver check without slicing.
+CRC8_RESIDUE: int = _sae_j1850(bytes((_sae_j1850(b""),)), _sae_j1850(b""))  # frame = b"" + its CRC
 
 
 def sync_counter(tick: int) -> int:
