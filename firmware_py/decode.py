@@ -19,12 +19,14 @@ _ROLES = ("encoders", "joint_position", "status", "emcy", "heartbeat")
 
 
 class Rx:
-    """A decoded frame: *kind* (a role of :data:`_ROLES`), *node*, *values* (DBC order, no CRC)."""
+    """A decoded frame: *kind* (a role of :data:`_ROLES`), *node*, *values* (DBC order, no CRC),
+    and *counter*: the SYNC counter it carries, or ``None`` if its DBC message has no
+    ``sync_counter`` signal (e.g. a real drive's PDO mapping without one)."""
 
-    __slots__ = ("kind", "node", "values", "name")
+    __slots__ = ("kind", "node", "values", "name", "counter")
 
-    def __init__(self, kind: str, node: int, values: tuple, name: str) -> None:
-        self.kind, self.node, self.values, self.name = kind, node, values, name
+    def __init__(self, kind: str, node: int, values: tuple, name: str, counter: int | None = None) -> None:
+        self.kind, self.node, self.values, self.name, self.counter = kind, node, values, name, counter
 
 
 class FeedbackFrames:
@@ -32,12 +34,13 @@ class FeedbackFrames:
 
     def __init__(self, node_ids: tuple[int, ...]) -> None:
         codec = get_codec()
-        self._rx: dict[int, tuple[str, int, object]] = {}
+        self._rx: dict[int, tuple[str, int, object, int | None]] = {}
         for n in node_ids:
             names = names_for_node(n)
             for role in _ROLES:
                 mc = codec[names[role]]
-                self._rx[mc.frame_id] = (role, n, mc)
+                ctr = mc.signals.index("sync_counter") if "sync_counter" in mc.signals else None
+                self._rx[mc.frame_id] = (role, n, mc, ctr)
 
     def parse(self, msg: can.Message) -> Rx | None:
         """Decode *msg*.
@@ -52,9 +55,10 @@ class FeedbackFrames:
         entry = self._rx.get(msg.arbitration_id)
         if entry is None:
             return None
-        role, node, mc = entry
+        role, node, mc, ctr = entry
         if msg.is_remote_frame:
             raise FrameError("remote", f"remote frame for {mc.name}")
         if msg.is_fd:
             raise FrameError("fd", f"CAN FD frame for {mc.name}")
-        return Rx(role, node, mc.decode(msg.data), mc.name)
+        values = mc.decode(msg.data)
+        return Rx(role, node, values, mc.name, None if ctr is None else int(values[ctr]))

@@ -154,7 +154,7 @@ class ControlLoop:
         res.frames_received[rx.name] += 1
         kind, values = rx.kind, rx.values
         if kind == "encoders" or kind == "joint_position":
-            if values[-1] != self._expect_counter or self._tick is None:
+            if self._tick is None or (rx.counter is not None and rx.counter != self._expect_counter):
                 res.frames_rejected["stale"] += 1
                 return
             self._feedback[rx.node] = values

@@ -2,10 +2,10 @@
 
 Per tick: wait for the deadline (sleep, then spin: :class:`~firmware_py.scheduler.Scheduler`),
 send SYNC k, wait for the tick's feedback until the next deadline, run the application and send
-the commands. The SYNC is the clock, as a hardware SYNC timer would be: a tick whose feedback has
-not arrived by the next deadline sends no command (the drives hold their torque) and counts as a
-deadline miss; ``max_missed_feedback`` such ticks in a row fault the run. A tick that overruns
-the next deadline is handled by the overrun policy (default ``skip``: never burst).
+the commands. A tick whose feedback has not arrived by the latest start of the next tick (its
+deadline plus ``late_tolerance`` periods) sends no command (the drives hold their torque) and
+counts as a deadline miss; ``max_missed_feedback`` such ticks in a row fault the run. A tick that
+cannot start by its latest start is handled by the overrun policy (default ``skip``: never burst).
 
 The garbage collector stays out of the loop: a full collection, then ``gc.freeze()`` and
 ``gc.disable()`` after start-up, ``gc.enable()`` after the last tick. Optionally the loop runs
@@ -23,6 +23,7 @@ import os
 import time
 from typing import Any
 
+from dbc.rt import enter_sched_fifo
 from firmware_py.errors import DriveFault
 from firmware_py.loop import ControlLoop
 from firmware_py.scheduler import Overrun, RealtimeParams, Scheduler
@@ -41,22 +42,20 @@ class RealtimeLoop(ControlLoop):
         super().__init__(*args, **kwargs)
         self.rt = realtime or RealtimeParams()
         self.scheduler = Scheduler(self.period_s, spin_s=self.rt.spin_us * 1e-6, policy=self.rt.overrun,
-                                   clock=self.clock, sleep=sleep)
+                                   tolerance=self.rt.late_tolerance, clock=self.clock, sleep=sleep)
         self.lateness: list[float] = []
         self.roundtrip: list[float] = []
         self.compute: list[float] = []
         self.missed_feedback = 0
         self.late_commands_sent = 0
         self.sched_fifo = False
+        self.sched_fifo_error: str | None = None
 
     def _enter_realtime(self) -> None:
         prio = self.rt.sched_fifo_priority
-        if prio:
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
-                self.sched_fifo = True
-            except (OSError, AttributeError) as exc:
-                raise DriveFault(f"cannot enter SCHED_FIFO priority {prio}: {exc}") from None
+        if prio:  # refused (not root, no CAP_SYS_NICE): run on under CFS and say so in the stats
+            self.sched_fifo_error = enter_sched_fifo(prio)
+            self.sched_fifo = self.sched_fifo_error is None
         gc.collect()
         gc.freeze()
         gc.disable()
@@ -87,7 +86,7 @@ class RealtimeLoop(ControlLoop):
                 t_sync = clock()
                 self._begin_tick(k)
                 next_deadline = sched.deadline(k + 1)
-                if self._pump_until(self._feedback_complete, next_deadline) and not sup.faulted:
+                if self._pump_until(self._feedback_complete, sched.latest_start(k + 1)) and not sup.faulted:
                     t_in = clock()
                     self._finish_tick(k)
                     t_out = clock()
@@ -124,9 +123,11 @@ class RealtimeLoop(ControlLoop):
             "compute_us": summary_us(self.compute),
             "roundtrip_us": summary_us(self.roundtrip),
             "skipped_ticks": self.scheduler.misses,
+            "late_starts": self.scheduler.late_starts,
             "missed_feedback": self.missed_feedback,
             "late_commands_sent": self.late_commands_sent,
             "overrun_policy": self.rt.overrun,
             "spin_us": self.rt.spin_us,
             "sched_fifo": self.sched_fifo,
+            **({"sched_fifo_error": self.sched_fifo_error} if self.sched_fifo_error else {}),
         }

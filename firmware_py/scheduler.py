@@ -3,7 +3,11 @@
 Tick ``k`` is due at ``t0 + k * period`` on a monotonic clock — never "sleep(period)", so
 jitter never accumulates. :meth:`Scheduler.wait` sleeps until ``spin_s`` before the deadline and
 spins the rest (sleep alone wakes ~65 us late at p50 on these machines; sleep-then-spin < 1 us at
-p99). When a tick is missed, the overrun policy decides what happens next:
+p99).
+
+A tick that can start within ``tolerance`` (a fraction of the period) after its deadline runs at
+once, late (the rig integrates by SYNC count, so a late SYNC does not change the physics; the
+lateness is in the statistics). A tick that cannot is *missed*, and the overrun policy decides:
 
 - ``skip`` (default): drop the missed deadlines and resume at the next one still in the future;
   the SYNC counter jumps by the periods that passed, so the drive integrates the real elapsed time.
@@ -37,10 +41,15 @@ class RealtimeParams:
     spin_us: float = 200.0
     #: What to do after a missed deadline: ``skip``, ``delay`` or ``fault``.
     overrun: str = "skip"
-    #: Run the loop under SCHED_FIFO (needs root or CAP_SYS_NICE); priority 1..99, 0 = off.
-    sched_fifo_priority: int = 0
+    #: Run the loop (and the rig and bus-server processes it starts) under SCHED_FIFO at this priority
+    #: (1..99; 0 = off). Without root or CAP_SYS_NICE the request is refused and the run goes on
+    #: under normal scheduling, which loop.sched_fifo_error reports.
+    sched_fifo_priority: int = 10
     #: Consecutive ticks without feedback before the supervisor faults.
     max_missed_feedback: int = 2
+    #: A tick may start (and its feedback arrive) this fraction of a period after its deadline
+    #: before it counts as missed.
+    late_tolerance: float = 0.5
 
     def __post_init__(self) -> None:
         require(0.0 <= self.spin_us <= 5000.0, "spin_us", self.spin_us, "must be in [0, 5000] us")
@@ -48,6 +57,7 @@ class RealtimeParams:
         require(0 <= self.sched_fifo_priority <= 99, "sched_fifo_priority", self.sched_fifo_priority,
                 "must be in 0..99 (0 = normal scheduling)")
         require(self.max_missed_feedback >= 1, "max_missed_feedback", self.max_missed_feedback, "must be >= 1")
+        require(0.0 <= self.late_tolerance < 1.0, "late_tolerance", self.late_tolerance, "must be in [0, 1) periods")
 
 
 class Overrun(Exception):
@@ -60,11 +70,12 @@ class Scheduler:
     :param period_s: tick period (s), > 0.
     :param spin_s: spin this long before each deadline (s), >= 0.
     :param policy: one of :data:`OVERRUN_POLICIES`.
+    :param tolerance: how late (fraction of the period) a tick may start before it is missed.
     :param clock: monotonic clock (s).
     :param sleep: sleep function (s).
     """
 
-    def __init__(self, period_s: float, *, spin_s: float = 200e-6, policy: str = "skip",
+    def __init__(self, period_s: float, *, spin_s: float = 200e-6, policy: str = "skip", tolerance: float = 0.5,
                  clock: Callable[[], float] = time.perf_counter, sleep: Callable[[float], None] = time.sleep) -> None:
         if not period_s > 0:
             raise ValueError(f"period_s = {period_s}: must be > 0")
@@ -73,16 +84,20 @@ class Scheduler:
         self.period_s = period_s
         self.spin_s = spin_s
         self.policy = policy
+        self.tolerance_s = tolerance * period_s
         self.clock = clock
         self.sleep = sleep
         self.t0 = 0.0
         #: Deadlines missed (ticks skipped under ``skip``, late ticks otherwise).
         self.misses = 0
+        #: Ticks that started late but within the tolerance.
+        self.late_starts = 0
 
     def start(self, t0: float | None = None) -> None:
         """Tick 0 is due at *t0* (default: now)."""
         self.t0 = self.clock() if t0 is None else t0
         self.misses = 0
+        self.late_starts = 0
 
     def deadline(self, k: int) -> float:
         """When tick *k* is due."""
@@ -105,14 +120,21 @@ class Scheduler:
             pass
         return clock() - deadline
 
+    def latest_start(self, k: int) -> float:
+        """The last moment tick *k* may start without being missed."""
+        return self.deadline(k) + self.tolerance_s
+
     def next_tick(self, k: int, now: float) -> int:
         """The tick to run after tick *k*, given the time *now* it finished.
 
-        :raises Overrun: under the ``fault`` policy if tick k+1 is already overdue.
+        :raises Overrun: under the ``fault`` policy if tick k+1 can no longer start in time.
         """
         nxt = k + 1
         due = self.deadline(nxt)
         if now <= due:
+            return nxt
+        if now <= due + self.tolerance_s:
+            self.late_starts += 1
             return nxt
         if self.policy == "fault":
             self.misses += 1

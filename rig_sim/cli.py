@@ -17,6 +17,7 @@ import can
 from can import cli as can_cli
 
 from dbc.configfile import ConfigError, read_toml
+from dbc.rt import enter_sched_fifo
 from rig_sim.config import rig_setup_from_doc
 from rig_sim.node import RigNode
 from rig_sim.plants import PLANTS
@@ -36,6 +37,8 @@ def build_parser(prog: str = "python -m rig_sim", add_help: bool = True) -> argp
     p.add_argument("--rate", type=float, metavar="HZ", help="SYNC rate the physics integrates over (default 1000)")
     p.add_argument("--seed", type=int, metavar="N", help="seed of the rig's RNG")
     p.add_argument("--out", type=Path, metavar="DIR", help="folder for rig-metrics.json (default: none written)")
+    p.add_argument("--sched-fifo", type=int, default=0, metavar="PRIO",
+                   help="serve under SCHED_FIFO at this priority (1..99; needs root or CAP_SYS_NICE; 0 = off)")
     can_cli.add_bus_arguments(p)
     return p
 
@@ -73,6 +76,10 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    if args.sched_fifo:
+        refused = enter_sched_fifo(args.sched_fifo)
+        if refused:
+            print(f"{prog}: warning: {refused}; serving under normal scheduling", file=sys.stderr)
     node = RigNode(setup)
     service = None
     try:

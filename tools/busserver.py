@@ -21,7 +21,15 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m tools.busserver", description=__doc__.split("\n\n")[1])
     p.add_argument("--port", type=int, default=0, help="TCP port on 127.0.0.1 (default 0: any free port)")
     p.add_argument("--channel", default="canrig", help="name of the virtual channel served")
+    p.add_argument("--sched-fifo", type=int, default=0, metavar="PRIO",
+                   help="serve under SCHED_FIFO at this priority (1..99; 0 = off); threads inherit it")
     args = p.parse_args(argv)
+    if args.sched_fifo:
+        from dbc.rt import enter_sched_fifo
+
+        refused = enter_sched_fifo(args.sched_fifo)
+        if refused:
+            print(f"warning: {refused}", file=sys.stderr)
     logging.getLogger("can_remote").setLevel(logging.WARNING)
     from can_remote import RemoteServer
 

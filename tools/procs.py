@@ -90,7 +90,8 @@ class Children:
 
     def __init__(self) -> None:
         self.started: list[ChildProcess] = []
-        self.exit_codes: dict[str, int] = {}
+        #: name -> {"pid", "exit_status"} of every child stopped so far.
+        self.exit_codes: dict[str, dict[str, int]] = {}
 
     def start(self, name: str, argv: Sequence[str], log: Path, capture_stdout: bool = False) -> ChildProcess:
         child = ChildProcess(name, argv, log, capture_stdout)
@@ -109,7 +110,7 @@ class Children:
         """Stop every child (idempotent)."""
         while self.started:
             child = self.started.pop()
-            self.exit_codes[child.name] = child.stop()
+            self.exit_codes[child.name] = {"pid": child.pid, "exit_status": child.stop()}
 
     def wait_until(self, predicate, timeout_s: float, poll_s: float = 0.02) -> bool:
         """Poll *predicate* until true or *timeout_s*; False if a child died meanwhile."""

@@ -79,22 +79,28 @@ class _InprocRig:
         self.bus.shutdown()
 
 
+def _fifo_args(resolved: Resolved) -> list[str]:
+    """Children share the controller's SCHED_FIFO priority in real time (they block, never spin)."""
+    prio = resolved.controller.realtime.sched_fifo_priority
+    return ["--sched-fifo", str(prio)] if resolved.run.mode == "realtime" and prio else []
+
+
 def _start_bus(resolved: Resolved, children: Children, out_dir: Path) -> BusSpec:
     run = resolved.run
     if run.bus == "virtual":
         return BusSpec.virtual()
     if run.bus == "remote":
-        server = children.start("bus server", python_module("tools.busserver"), out_dir / "busserver.log",
-                                capture_stdout=True)
+        server = children.start("bus server", python_module("tools.busserver", *_fifo_args(resolved)),
+                                out_dir / "busserver.log", capture_stdout=True)
         url = server.readline(timeout_s=20.0)
         return BusSpec("remote", "remote", url)
     return BusSpec("external", run.interface, run.channel, run.bitrate)
 
 
-def _start_rig_process(children: Children, spec: BusSpec, out_dir: Path) -> Path:
+def _start_rig_process(resolved: Resolved, children: Children, spec: BusSpec, out_dir: Path) -> Path:
     rig_dir = out_dir / "rig"
     children.start("rig", python_module("rig_sim", "--config", str(out_dir / "config.toml"), "--out",
-                                        str(rig_dir), *spec.argv()), out_dir / "rig.log")
+                                        str(rig_dir), *_fifo_args(resolved), *spec.argv()), out_dir / "rig.log")
     return rig_dir / "rig-metrics.json"
 
 
@@ -127,7 +133,7 @@ def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] 
             if not realtime:
                 idle = inproc.service.service
         elif run_p.rig == "process":
-            rig_metrics_file = _start_rig_process(children, spec, out_dir)
+            rig_metrics_file = _start_rig_process(resolved, children, spec, out_dir)
         common: dict[str, Any] = dict(
             rate_hz=run_p.rate_hz, ticks=run_p.ticks, params=resolved.controller.controller,
             boot="reset" if run_p.rig == "none" else "wait", sink=recorder, idle=idle, progress=progress,
