@@ -27,10 +27,13 @@ class ControllerParams:
     heartbeat_every: int = 100
     #: How long to wait for the drives' boot-up heartbeats at start (s, wall time).
     bootup_timeout_s: float = 10.0
+    #: Ticks the last command is held when feedback is missing or rejected; one more faults.
+    hold_ticks: int = 2
 
     def __post_init__(self) -> None:
         require(self.response_timeout_s > 0, "response_timeout_s", self.response_timeout_s, "must be > 0")
         require(self.bootup_timeout_s > 0, "bootup_timeout_s", self.bootup_timeout_s, "must be > 0")
+        require(self.hold_ticks >= 0, "hold_ticks", self.hold_ticks, "must be >= 0")
         require(self.heartbeat_every >= 1, "heartbeat_every", self.heartbeat_every, "must be >= 1")
 
 

@@ -29,13 +29,17 @@ class BackwardDifference:
         self._prev = None
         self.velocity = [0.0] * self.n
 
-    def update(self, positions: list[float]) -> list[float]:
-        """Feed positions (rad) of this tick; returns the velocities (rad/s)."""
+    def update(self, positions: list[float], elapsed_periods: int = 1) -> list[float]:
+        """Feed positions (rad) of this tick; returns the velocities (rad/s).
+
+        :param elapsed_periods: periods since the previous sample (more than 1 after a skipped
+            or held tick).
+        """
         prev = self._prev
         if prev is None:
             self.velocity = [0.0] * self.n
         else:
-            inv = self._inv_t
+            inv = self._inv_t / elapsed_periods
             self.velocity = [(p - q) * inv for p, q in zip(positions, prev)]
         self._prev = list(positions)
         return self.velocity

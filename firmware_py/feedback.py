@@ -39,8 +39,8 @@ class UnwrappedAngle:
         self._last = None
         self._acc = 0
 
-    def update(self, raw: int) -> float:
-        """Angle (rad) for raw count *raw*."""
+    def peek(self, raw: int) -> float:
+        """Angle (rad) for raw count *raw*, without moving the track (see :meth:`commit`)."""
         last = self._last
         if last is None:
             acc = raw
@@ -49,6 +49,15 @@ class UnwrappedAngle:
         else:
             half, mod = self._half, self.modulus
             acc = self._acc + ((raw - last + half) % mod - half)
-        self._last = raw
-        self._acc = acc
+        self._peeked = (raw, acc)
         return acc * self._scale
+
+    def commit(self) -> None:
+        """Accept the sample of the last :meth:`peek`."""
+        self._last, self._acc = self._peeked
+
+    def update(self, raw: int) -> float:
+        """Angle (rad) for raw count *raw*, accepted."""
+        angle = self.peek(raw)
+        self.commit()
+        return angle

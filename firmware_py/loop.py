@@ -64,6 +64,10 @@ class LoopResult:
     frames_rejected: Counter = field(default_factory=Counter)
     faults: list[dict[str, Any]] = field(default_factory=list)
     deadline_misses: int = 0
+    #: Ticks without the feedback frame of every node.
+    missing_feedback: int = 0
+    #: Ticks on which the last command was held (missing or rejected feedback).
+    held_ticks: int = 0
     interrupted: bool = False
     refused: str | None = None
     #: Real-time statistics (``lateness_us``, ``compute_us``, ``roundtrip_us``, ...); ``None`` in lockstep.
@@ -85,7 +89,9 @@ class ControlLoop:
     :param params: watchdog and heartbeat settings.
     :param boot: one of :data:`BOOT_MODES`.
     :param sink: sees every frame sent and received (the trace recorder).
-    :param idle: called while waiting for frames (an in-process rig services its bus here).
+    :param idle: called while waiting for frames (an in-process rig services its bus here). It
+        returns how many frames it handled, where 0 means the peer is idle and everything it
+        sent is already queued (a synchronous transport), or ``None`` when it cannot tell.
     :param clock: monotonic clock for watchdogs and deadlines (injected; seconds).
     :param progress: called as ``progress(k, ticks)`` every ``progress_every`` ticks.
     :param should_abort: polled every ``progress_every`` ticks; a string return ends the run with
@@ -132,6 +138,8 @@ class ControlLoop:
         self._expect_counter = 0
         self._last_counter = 0
         self._tick: int | None = None
+        self._held = 0
+        self._last_torques: list[float] = [0.0] * len(app.node_ids)
 
     # -- bus primitives ---------------------------------------------------------------------
     def _send(self, msg: can.Message) -> None:
@@ -170,8 +178,10 @@ class ControlLoop:
         idle, recv, dispatch, clock = self.idle, self.bus.recv, self._dispatch, self.clock
         while not done():
             if idle is not None:
-                idle()
+                handled = idle()
                 msg = recv(0.0)
+                if msg is None and handled == 0:
+                    return done()  # the in-process peer is idle: nothing more is coming
             else:
                 left = deadline - clock()
                 if left <= 0.0:
@@ -233,16 +243,52 @@ class ControlLoop:
     def _feedback_complete(self) -> bool:
         return len(self._feedback) == len(self.app.node_ids) or self.supervisor.faulted
 
-    def _finish_tick(self, k: int) -> None:
-        """Run the application on this tick's feedback and send the commands."""
+    def _complete_tick(self, k: int, have_feedback: bool) -> bool:
+        """Run the application on this tick's feedback and send the commands.
+
+        Without valid feedback (missing, or rejected by the application as implausible) the last
+        command is held, for at most ``params.hold_ticks`` consecutive ticks; one more and the
+        supervisor faults.
+
+        :returns: whether a fresh command was computed.
+        :raises DriveFault: when a drive faulted or the hold limit is exceeded.
+        """
+        sup, res = self.supervisor, self.result
+        if sup.faulted:
+            raise DriveFault(sup.faults[-1]["detail"])
         counter = self._last_counter
-        torques, row = self.app.tick(k, k * self.period_s, self._feedback)
-        for node, tau in zip(self.app.node_ids, torques):
+        reason = "missing"
+        if have_feedback:
+            try:
+                torques, row = self.app.tick(k, k * self.period_s, self._feedback)
+            except FrameError as exc:  # implausible sample; the application's state is untouched
+                res.frames_rejected[exc.reason] += 1
+                reason = exc.reason
+            else:
+                self._held = 0
+                self._last_torques = torques
+                for node, tau in zip(self.app.node_ids, torques):
+                    self._send(self.tx.torque(node, tau, counter))
+                if k % self.params.heartbeat_every == 0:
+                    self._send(self.tx.heartbeat(NmtState.operational))
+                res.rows.append(row)
+                res.ticks += 1
+                return True
+        if reason == "missing":
+            res.missing_feedback += 1
+        self._held += 1
+        if self._held > self.params.hold_ticks:
+            what = "no feedback" if reason == "missing" else f"feedback rejected ({reason})"
+            sup.fault("feedback_lost", k, detail=f"{what} for {self._held} consecutive ticks "
+                      f"(the last command is held for at most {self.params.hold_ticks})",
+                      detection_ticks=self._held)
+            raise DriveFault(sup.faults[-1]["detail"])
+        res.held_ticks += 1
+        for node, tau in zip(self.app.node_ids, self._last_torques):
             self._send(self.tx.torque(node, tau, counter))
         if k % self.params.heartbeat_every == 0:
             self._send(self.tx.heartbeat(NmtState.operational))
-        self.result.rows.append(row)
-        self.result.ticks += 1
+        return False
 
     def _report_progress(self, k: int) -> None:
         if (k + 1) % self.progress_every:
@@ -262,6 +308,9 @@ class ControlLoop:
         active = (PowerState.OPERATION_ENABLED, PowerState.SWITCHED_ON)
         targets = [n for n, s in sup.drive_state.items() if s in active]
         try:
+            if sup.faulted and self._tick is not None:
+                for node in targets:  # zero torque first, then disable
+                    self._send(self.tx.torque(node, 0.0, self._last_counter))
             for node in targets:
                 self._send(self.tx.controlword(node, Controlword.shutdown, self._last_counter))
             if targets:
@@ -275,6 +324,12 @@ class ControlLoop:
     def _run_ticks(self) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def _prepare(self) -> None:
+        """Hook before start-up (the real-time loop enters its scheduling and GC regime here)."""
+
+    def _release(self) -> None:
+        """Hook after shut-down, always called when :meth:`_prepare` was."""
+
     # -- entry point ------------------------------------------------------------------------
     def run(self) -> LoopResult:
         """Start up, run every tick, shut down; faults end up in :attr:`LoopResult.faults`."""
@@ -286,6 +341,7 @@ class ControlLoop:
             res.refused = str(exc)
             return res
         try:
+            self._prepare()
             self._startup()
             self._run_ticks()
         except KeyboardInterrupt:
@@ -304,6 +360,8 @@ class ControlLoop:
                 self._shutdown()
             except KeyboardInterrupt:
                 res.interrupted = True
+            finally:
+                self._release()
             res.faults = list(sup.faults)
         return res
 
@@ -312,11 +370,9 @@ class LockstepLoop(ControlLoop):
     """SYNC k+1 as soon as command k is out (SPEC section 2, lockstep mode)."""
 
     def _run_ticks(self) -> None:
-        sup = self.supervisor
+        timeout = self.params.response_timeout_s
         for k in range(self.ticks):
             self._begin_tick(k)
-            self._pump(self._feedback_complete, f"feedback for tick {k}")
-            if sup.faulted:
-                raise DriveFault(sup.faults[-1]["detail"])
-            self._finish_tick(k)
+            ok = self._pump_until(self._feedback_complete, self.clock() + timeout)
+            self._complete_tick(k, ok)
             self._report_progress(k)

@@ -3,12 +3,12 @@
 Per tick: wait for the deadline (sleep, then spin: :class:`~firmware_py.scheduler.Scheduler`),
 send SYNC k, wait for the tick's feedback until the next deadline, run the application and send
 the commands. A tick whose feedback has not arrived by the latest start of the next tick (its
-deadline plus ``late_tolerance`` periods) sends no command (the drives hold their torque) and
-counts as a deadline miss; ``max_missed_feedback`` such ticks in a row fault the run. A tick that
+deadline plus ``late_tolerance`` periods) holds the last command and counts as a deadline miss;
+more than ``[controller] hold_ticks`` such ticks in a row fault the run. A tick that
 cannot start by its latest start is handled by the overrun policy (default ``skip``: never burst).
 
 The garbage collector stays out of the loop: a full collection, then ``gc.freeze()`` and
-``gc.disable()`` after start-up, ``gc.enable()`` after the last tick. Optionally the loop runs
+``gc.disable()`` before start-up, ``gc.enable()`` after the shut-down. Optionally the loop runs
 under SCHED_FIFO; it always sleeps before it spins, so RT throttling never kicks in.
 
 Statistics per tick (seconds, summarised in microseconds in :attr:`LoopResult.loop`):
@@ -46,12 +46,14 @@ class RealtimeLoop(ControlLoop):
         self.lateness: list[float] = []
         self.roundtrip: list[float] = []
         self.compute: list[float] = []
+        #: Ticks without a fresh command (feedback missing or rejected): each is a deadline miss.
         self.missed_feedback = 0
         self.late_commands_sent = 0
         self.sched_fifo = False
         self.sched_fifo_error: str | None = None
 
-    def _enter_realtime(self) -> None:
+    def _prepare(self) -> None:
+        """Before start-up: SCHED_FIFO (if asked), a full collection, then freeze and disable GC."""
         prio = self.rt.sched_fifo_priority
         if prio:  # refused (not root, no CAP_SYS_NICE): run on under CFS and say so in the stats
             self.sched_fifo_error = enter_sched_fifo(prio)
@@ -60,7 +62,7 @@ class RealtimeLoop(ControlLoop):
         gc.freeze()
         gc.disable()
 
-    def _leave_realtime(self) -> None:
+    def _release(self) -> None:
         gc.enable()
         gc.unfreeze()
         if self.sched_fifo:
@@ -76,35 +78,24 @@ class RealtimeLoop(ControlLoop):
     def _run_ticks(self) -> None:
         sched, clock, sup = self.scheduler, self.clock, self.supervisor
         lateness, roundtrip, compute = self.lateness, self.roundtrip, self.compute
-        self._enter_realtime()
         try:
             sched.start(clock() + 2 * self.period_s)
             k = 0
-            consecutive_missing = 0
             while k < self.ticks:
                 lateness.append(sched.wait(sched.deadline(k), self._housekeeping))
                 t_sync = clock()
                 self._begin_tick(k)
                 next_deadline = sched.deadline(k + 1)
-                if self._pump_until(self._feedback_complete, sched.latest_start(k + 1)) and not sup.faulted:
-                    t_in = clock()
-                    self._finish_tick(k)
+                ok = self._pump_until(self._feedback_complete, sched.latest_start(k + 1))
+                t_in = clock()
+                if self._complete_tick(k, ok):
                     t_out = clock()
                     roundtrip.append(t_in - t_sync)
                     compute.append(t_out - t_in)
                     if t_out > next_deadline:
                         self.late_commands_sent += 1
-                    consecutive_missing = 0
                 else:
-                    if sup.faulted:
-                        raise DriveFault(sup.faults[-1]["detail"])
                     self.missed_feedback += 1
-                    consecutive_missing += 1
-                    if consecutive_missing >= self.rt.max_missed_feedback:
-                        sup.fault("feedback_timeout", k, detail=f"no feedback for {consecutive_missing} "
-                                  f"consecutive ticks (limit {self.rt.max_missed_feedback})",
-                                  detection_ticks=consecutive_missing)
-                        raise DriveFault(sup.faults[-1]["detail"])
                 self._report_progress(k)
                 try:
                     k = sched.next_tick(k, clock())
@@ -112,7 +103,6 @@ class RealtimeLoop(ControlLoop):
                     sup.fault("overrun", k, detail=str(exc))
                     raise DriveFault(str(exc)) from None
         finally:
-            self._leave_realtime()
             self.result.deadline_misses = sched.misses + self.missed_feedback
             self.result.loop = self.statistics()
 

@@ -45,8 +45,6 @@ class RealtimeParams:
     #: (1..99; 0 = off). Without root or CAP_SYS_NICE the request is refused and the run goes on
     #: under normal scheduling, which loop.sched_fifo_error reports.
     sched_fifo_priority: int = 10
-    #: Consecutive ticks without feedback before the supervisor faults.
-    max_missed_feedback: int = 2
     #: A tick may start (and its feedback arrive) this fraction of a period after its deadline
     #: before it counts as missed.
     late_tolerance: float = 0.5
@@ -56,7 +54,6 @@ class RealtimeParams:
         require(self.overrun in OVERRUN_POLICIES, "overrun", self.overrun, f"must be one of {', '.join(OVERRUN_POLICIES)}")
         require(0 <= self.sched_fifo_priority <= 99, "sched_fifo_priority", self.sched_fifo_priority,
                 "must be in 0..99 (0 = normal scheduling)")
-        require(self.max_missed_feedback >= 1, "max_missed_feedback", self.max_missed_feedback, "must be >= 1")
         require(0.0 <= self.late_tolerance < 1.0, "late_tolerance", self.late_tolerance, "must be in [0, 1) periods")
 
 

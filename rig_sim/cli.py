@@ -13,7 +13,6 @@ import sys
 import threading
 from pathlib import Path
 
-import can
 from can import cli as can_cli
 
 from dbc.configfile import ConfigError, read_toml
@@ -21,9 +20,9 @@ from dbc.rt import enter_sched_fifo
 from rig_sim.config import rig_setup_from_doc
 from rig_sim.node import RigNode
 from rig_sim.plants import PLANTS
-from rig_sim.service import RigService
+from rig_sim.service import BusLost, RigService
 
-__all__ = ["build_parser", "main", "serve"]
+__all__ = ["build_parser", "main", "run_from_namespace"]
 
 
 def build_parser(prog: str = "python -m rig_sim", add_help: bool = True) -> argparse.ArgumentParser:
@@ -41,14 +40,6 @@ def build_parser(prog: str = "python -m rig_sim", add_help: bool = True) -> argp
                    help="serve under SCHED_FIFO at this priority (1..99; needs root or CAP_SYS_NICE; 0 = off)")
     can_cli.add_bus_arguments(p)
     return p
-
-
-def serve(bus: can.BusABC, node: RigNode, stop: threading.Event) -> RigService:
-    """Announce the rig on *bus* and serve it until *stop* is set."""
-    service = RigService(bus, node)
-    service.start()
-    service.serve(stop)
-    return service
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m rig_sim") -> int:
@@ -80,14 +71,21 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
         refused = enter_sched_fifo(args.sched_fifo)
         if refused:
             print(f"{prog}: warning: {refused}; serving under normal scheduling", file=sys.stderr)
-    node = RigNode(setup)
-    service = None
+    service = RigService(bus, RigNode(setup))
+    status = 0
     try:
-        service = serve(bus, node, stop)
+        service.start()
+        service.serve(stop)
+    except BusLost as exc:
+        print(f"{prog}: error: {exc}; drives faulted (zero torque)", file=sys.stderr)
+        status = 1
     finally:
-        bus.shutdown()
+        try:
+            bus.shutdown()
+        except Exception:  # noqa: BLE001 - a dead transport may fail to close; nothing left to do
+            pass
         if args.out is not None:
             args.out.mkdir(parents=True, exist_ok=True)
-            metrics = service.metrics() if service is not None else node.metrics()
+            metrics = service.metrics()
             (args.out / "rig-metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-    return 0
+    return status

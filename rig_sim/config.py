@@ -31,6 +31,14 @@ class RigParams:
     #: Relative parameter mismatch: every physical parameter is scaled by 1 + spread * U(-1, 1)
     #: drawn from the seeded RNG at start-up. 0: the nominal plant.
     param_spread: float = 0.0
+    #: Command timeout: SYNCs without a valid torque command (while enabled) before the drive faults.
+    command_timeout_syncs: int = 3
+    #: Heartbeat consumer: SYNCs without the controller's heartbeat before the drive faults (0: off).
+    heartbeat_timeout_syncs: int = 300
+    #: SYNC loss in real time: wall time without a SYNC (in SYNC periods) before the drive faults.
+    sync_timeout_periods: float = 10.0
+    #: SYNC loss in lockstep runs, where the period means nothing in wall time (s).
+    lockstep_sync_timeout_s: float = 2.0
 
     def __post_init__(self) -> None:
         for key in ("substeps", "status_every", "heartbeat_every"):
@@ -38,6 +46,11 @@ class RigParams:
             require(v >= 1, key, v, "must be >= 1")
         require(self.encoder_noise_counts >= 0, "encoder_noise_counts", self.encoder_noise_counts, "must be >= 0")
         require(0 <= self.param_spread < 1, "param_spread", self.param_spread, "must be in [0, 1)")
+        require(self.command_timeout_syncs >= 1, "command_timeout_syncs", self.command_timeout_syncs, "must be >= 1")
+        require(self.heartbeat_timeout_syncs >= 0, "heartbeat_timeout_syncs", self.heartbeat_timeout_syncs,
+                "must be >= 0 (0 disables the heartbeat consumer)")
+        require(self.sync_timeout_periods >= 2, "sync_timeout_periods", self.sync_timeout_periods, "must be >= 2")
+        require(self.lockstep_sync_timeout_s > 0, "lockstep_sync_timeout_s", self.lockstep_sync_timeout_s, "must be > 0")
 
 
 @dataclass(frozen=True)
@@ -49,11 +62,20 @@ class RigSetup:
     seed: int
     rig: RigParams
     plant_params: Any
+    #: ``lockstep`` or ``realtime`` (selects the SYNC-loss timeout).
+    mode: str = "lockstep"
 
     @property
     def period_s(self) -> float:
         """SYNC period (s)."""
         return 1.0 / self.rate_hz
+
+    @property
+    def sync_timeout_s(self) -> float:
+        """Wall time without SYNC after which enabled drives fault (s)."""
+        if self.mode == "realtime":
+            return self.rig.sync_timeout_periods * self.period_s
+        return self.rig.lockstep_sync_timeout_s
 
     def to_doc(self) -> dict[str, Any]:
         """The rig's part of an effective configuration document."""
@@ -87,4 +109,6 @@ def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, s
             raise ConfigError(f"rig.{name} must be a table", file=file, line=locate(source, "rig", name), key=f"rig.{name}")
     rig = bind(RigParams, table, name="rig", file=file, source=source)
     plant_params = bind(params_class(plant), plant_tables.get(plant, {}), name=f"rig.{plant}", file=file, source=source)
-    return RigSetup(plant=plant, rate_hz=float(rate), seed=seed, rig=rig, plant_params=plant_params)
+    mode = run.get("mode", "lockstep")
+    return RigSetup(plant=plant, rate_hz=float(rate), seed=seed, rig=rig, plant_params=plant_params,
+                    mode=mode if mode in ("lockstep", "realtime") else "lockstep")

@@ -8,8 +8,14 @@ Follows the timing contract of SPEC section 2 exactly. For SYNC k:
    and the drive keeps its torque;
 3. the encoders are sampled at t(k) and the frames for tick k go out, encoder frames last.
 
-The node never reads a clock: time is the SYNC count times the period.
+Faults (command timeout, controller heartbeat lost, SYNC loss, bus lost) put the drive in FAULT
+with zero torque, send EMCY and STATUS, and are recorded in :attr:`RigNode.faults` with
+``periods_to_zero_torque``: SYNC periods from the last valid command to zero torque.
+
+The node never reads a clock: time is the SYNC count times the period; the SYNC-loss watchdog is
+told the wall time by the I/O layer.
 """
+
 
 from __future__ import annotations
 
@@ -20,7 +26,7 @@ from typing import Any
 
 import can
 
-from dbc.canopen import NMT, NmtState
+from dbc.canopen import NMT, EmcyCode, NmtState
 from dbc.e2e import counter_delta
 from dbc.errors import FrameError
 from rig_sim.config import RigSetup
@@ -28,8 +34,17 @@ from rig_sim.drive import Drive
 from rig_sim.frames import RigFrames
 from rig_sim.integrate import integrate
 from rig_sim.plants import make_plant
+from rig_sim.watchdog import DriveWatchdog
 
-__all__ = ["RigNode"]
+__all__ = ["RigNode", "FAULT_CODES"]
+
+#: EMCY error code and error register (CiA 301 bit 0 generic, bit 4 communication) per fault reason.
+FAULT_CODES = {
+    "command_timeout": (EmcyCode.rpdo_timeout, 0x11),
+    "heartbeat_lost": (EmcyCode.heartbeat_error, 0x11),
+    "sync_loss": (EmcyCode.sync_timeout, 0x11),
+    "bus_lost": (EmcyCode.sync_timeout, 0x11),
+}
 
 
 def _perturbed(params: Any, fields: tuple[str, ...], spread: float, rng: random.Random) -> Any:
@@ -55,6 +70,10 @@ class RigNode:
         self.plant = make_plant(setup.plant, params)
         self.frames = RigFrames(self.plant.node_ids)
         self.drives = {n: Drive(n, peak) for n, peak in zip(self.plant.node_ids, self.plant.peak_torque_nm)}
+        self.watchdogs = {n: DriveWatchdog(setup.rig.command_timeout_syncs, setup.rig.heartbeat_timeout_syncs)
+                          for n in self.drives}
+        #: Every fault: ``time_s`` (rig time), ``node``, ``code``, ``reason``, ``periods_to_zero_torque``.
+        self.faults: list[dict[str, Any]] = []
         self._substeps = setup.rig.substeps
         #: A plant's own unrolled RK4 (identical arithmetic, faster), if it has one.
         self._advance = getattr(self.plant, "advance", None)
@@ -68,6 +87,7 @@ class RigNode:
         self.last_counter = 0
         self.syncs = 0
         self._pending: dict[int, float] = {}
+        self._emcy: list[can.Message] = []
         self._reported_status: dict[int, int | None] = {n: None for n in self.drives}
         self.rx: Counter[str] = Counter()
         self.rejected: Counter[str] = Counter()
@@ -111,7 +131,9 @@ class RigNode:
             return self._on_controlword(rx.node, int(rx.values[0]))
         if kind == "nmt":
             return self._on_nmt(int(rx.values[0]), int(rx.values[1]))
-        return []  # controller heartbeat: consumed, nothing to do yet
+        for wd in self.watchdogs.values():  # the controller's heartbeat
+            wd.heartbeat()
+        return []
 
     # -- handlers ---------------------------------------------------------------------------
     def _on_sync(self, counter: int) -> list[can.Message]:
@@ -137,14 +159,59 @@ class RigNode:
                     drive.latch(torque)
                 elif drive.enabled:
                     self.missing_commands += 1
+                reason = self.watchdogs[n].on_sync(drive.enabled, torque is not None, elapsed, self.periods)
+                if reason:
+                    self._fault(n, reason, self.periods - self.watchdogs[n].last_valid_period)
         self.syncs += 1
         self.last_counter = counter
         if self.nmt_state is not NmtState.operational:
+            self._emcy.clear()
             return []
         return self._tick_frames(counter)
 
+    # -- faults -----------------------------------------------------------------------------
+    def _fault(self, node: int, reason: str, periods_to_zero: float) -> None:
+        code, register = FAULT_CODES[reason]
+        self.drives[node].fault(int(code))
+        self.faults.append({"time_s": self.t, "node": node, "code": f"0x{int(code):04X}", "reason": reason,
+                            "periods_to_zero_torque": periods_to_zero})
+        self._emcy.append(self.frames.emcy(node, int(code), register, self.last_counter,
+                                           min(int(periods_to_zero), 0xFFFFFFFF)))
+
+    def sync_lost(self, wall_since_sync_s: float) -> list[can.Message]:
+        """The I/O layer saw no SYNC for *wall_since_sync_s* seconds: fault every enabled drive.
+
+        :returns: EMCY and STATUS frames to send (if operational).
+        """
+        for n, drive in self.drives.items():
+            if drive.enabled:
+                extra = wall_since_sync_s / self.period_s
+                self._fault(n, "sync_loss", self.periods - self.watchdogs[n].last_valid_period + extra)
+        return self._fault_frames()
+
+    def bus_lost(self, detail: str) -> None:
+        """The bus connection failed: every enabled drive faults (nothing can be sent)."""
+        for n, drive in self.drives.items():
+            if drive.enabled:
+                self._fault(n, "bus_lost", self.periods - self.watchdogs[n].last_valid_period)
+                self.faults[-1]["detail"] = detail
+        self._emcy.clear()
+
+    @property
+    def any_enabled(self) -> bool:
+        """Some drive is in operation enabled (the SYNC-loss watchdog is armed)."""
+        return any(d.enabled for d in self.drives.values())
+
+    def _fault_frames(self) -> list[can.Message]:
+        out = list(self._emcy) if self.nmt_state is NmtState.operational else []
+        self._emcy.clear()
+        if self.nmt_state is NmtState.operational:
+            out += [self._status_frame(n) for n in self.drives if self.drives[n].statusword != self._reported_status[n]]
+        return out
+
     def _tick_frames(self, counter: int) -> list[can.Message]:
-        out: list[can.Message] = []
+        out: list[can.Message] = list(self._emcy)
+        self._emcy.clear()
         k = self.syncs - 1
         due_status = k % self._status_every == 0
         for n, drive in self.drives.items():
@@ -178,6 +245,8 @@ class RigNode:
         drive = self.drives[node]
         before = drive.statusword
         drive.apply_controlword(controlword)
+        if drive.enabled and before != drive.statusword:
+            self.watchdogs[node].reset(self.periods)
         if drive.statusword != before and self.nmt_state is NmtState.operational:
             return [self._status_frame(node)]
         return []
@@ -223,4 +292,5 @@ class RigNode:
             "frames_received": dict(sorted(self.rx.items())),
             "frames_rejected": dict(sorted(self.rejected.items())),
             "saturations": {str(n): d.saturations for n, d in self.drives.items()},
+            "faults": list(self.faults),
         }

@@ -8,6 +8,7 @@ Two ways to drive it: :meth:`RigService.service` drains whatever is queued witho
 from __future__ import annotations
 
 import threading
+import time
 from collections import Counter
 from collections.abc import Callable
 
@@ -16,7 +17,11 @@ import can
 from dbc.codec import get_codec
 from rig_sim.node import RigNode
 
-__all__ = ["RigService"]
+__all__ = ["RigService", "BusLost"]
+
+
+class BusLost(ConnectionError):
+    """The rig's bus connection failed; every enabled drive was faulted."""
 
 
 class RigService:
@@ -26,9 +31,11 @@ class RigService:
     :param node: the rig node that handles the frames.
     """
 
-    def __init__(self, bus: can.BusABC, node: RigNode) -> None:
+    def __init__(self, bus: can.BusABC, node: RigNode, sync_timeout_s: float | None = None) -> None:
         self.bus = bus
         self.node = node
+        #: Wall time without SYNC after which enabled drives fault (s); from the setup by default.
+        self.sync_timeout_s = node.setup.sync_timeout_s if sync_timeout_s is None else sync_timeout_s
         self.tx: Counter[str] = Counter()
         self._names = {fid: mc.name for fid, mc in get_codec().by_id.items()}
 
@@ -57,17 +64,47 @@ class RigService:
             if replies:
                 self._send_all(replies)
 
-    def serve(self, should_stop: Callable[[], bool] | threading.Event, poll_s: float = 0.05) -> None:
-        """Block on the bus and handle frames until *should_stop* says so."""
+    def serve(self, should_stop: Callable[[], bool] | threading.Event, poll_s: float | None = None) -> None:
+        """Block on the bus and handle frames until *should_stop* says so.
+
+        Runs the SYNC-loss watchdog: while a drive is enabled, no SYNC for :attr:`sync_timeout_s`
+        of wall time faults it (zero torque, EMCY). A failing bus faults every enabled drive and
+        raises :class:`BusLost`.
+
+        :param poll_s: longest block on the bus (s); default a fifth of the SYNC timeout.
+        """
         stop = should_stop.is_set if isinstance(should_stop, threading.Event) else should_stop
-        recv, handle = self.bus.recv, self.node.handle
+        node = self.node
+        recv, handle = self.bus.recv, node.handle
+        timeout = self.sync_timeout_s
+        poll = min(0.05, timeout / 5) if poll_s is None else poll_s
+        clock = time.monotonic
+        last_sync = clock()
+        armed = False  # armed by the first SYNC while a drive is enabled (CiA 301)
+        sync_id = 0x080
         while not stop():
-            msg = recv(poll_s)
+            try:
+                msg = recv(poll)
+            except Exception as exc:  # noqa: BLE001 - any transport failure is a lost bus
+                node.bus_lost(f"{type(exc).__name__}: {exc}")
+                raise BusLost(f"bus connection lost: {type(exc).__name__}: {exc}") from exc
+            now = clock()
             if msg is None:
+                if armed and now - last_sync > timeout:
+                    if node.any_enabled:
+                        self._send_all(node.sync_lost(now - last_sync))
+                    armed = False
                 continue
+            if msg.arbitration_id == sync_id and not msg.is_extended_id:
+                last_sync = now
+                armed = node.any_enabled
             replies = handle(msg)
             if replies:
-                self._send_all(replies)
+                try:
+                    self._send_all(replies)
+                except Exception as exc:  # noqa: BLE001
+                    node.bus_lost(f"{type(exc).__name__}: {exc}")
+                    raise BusLost(f"bus connection lost: {type(exc).__name__}: {exc}") from exc
 
     def metrics(self) -> dict:
         """Node counters plus frames sent."""

@@ -117,7 +117,7 @@ def test_bad_scheduler_arguments():
 
 
 @pytest.mark.parametrize("key,value", [("overrun", "burst"), ("spin_us", -1.0), ("sched_fifo_priority", 100),
-                                       ("max_missed_feedback", 0), ("late_tolerance", 1.0)])
+                                       ("late_tolerance", 1.0)])
 def test_realtime_params_validated(key, value):
     with pytest.raises(ParamError, match=key):
         RealtimeParams(**{key: value})

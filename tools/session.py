@@ -57,6 +57,7 @@ class _InprocRig:
     """The rig in this process, on its own bus connection."""
 
     def __init__(self, resolved: Resolved, spec: BusSpec, threaded: bool) -> None:
+        self.synchronous = spec.kind == "virtual"
         self.bus = spec.open()
         self.service = RigService(self.bus, RigNode(resolved.rig))
         self.service.start()
@@ -66,6 +67,12 @@ class _InprocRig:
             self._thread = threading.Thread(target=self.service.serve, args=(self._stop, 0.01),
                                             name="rig", daemon=True)
             self._thread.start()
+
+    def pump(self) -> int | None:
+        """Service the rig; on the virtual bus (synchronous delivery) return how many frames it
+        handled, so 0 tells the controller nothing more is coming; elsewhere ``None``."""
+        handled = self.service.service()
+        return handled if self.synchronous else None
 
     def metrics(self) -> dict[str, Any]:
         return self.service.metrics()
@@ -131,7 +138,7 @@ def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] 
         if run_p.rig == "inproc":
             inproc = _InprocRig(resolved, spec, threaded=realtime)
             if not realtime:
-                idle = inproc.service.service
+                idle = inproc.pump
         elif run_p.rig == "process":
             rig_metrics_file = _start_rig_process(resolved, children, spec, out_dir)
         common: dict[str, Any] = dict(

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 from dbc.configfile import require
+from dbc.errors import FrameError
 from firmware_py.apps.base import App, JointSpec
 from firmware_py.estimate import BackwardDifference
 from firmware_py.feedback import UnwrappedAngle
@@ -41,6 +42,8 @@ class SeaTask:
     link_counts_per_rev: int = 65_536
     #: The limiter's symmetric torque limit (Nm).
     torque_limit_nm: float = 20.0
+    #: Plausibility: a sample implying a faster motion of motor or link is rejected (rad/s).
+    max_speed_rad_s: float = 20.0
 
     def __post_init__(self) -> None:
         require(abs(self.target_rad) < math.pi / 2, "target_rad", self.target_rad, "must be within +/- pi/2")
@@ -50,6 +53,7 @@ class SeaTask:
         require(self.link_counts_per_rev > 0, "link_counts_per_rev", self.link_counts_per_rev, "must be > 0")
         require(0 < self.torque_limit_nm <= _DBC_TORQUE_MAX, "torque_limit_nm", self.torque_limit_nm,
                 f"must be in (0, {_DBC_TORQUE_MAX}] (range of TORQUE_COMMAND target_torque)")
+        require(self.max_speed_rad_s > 0, "max_speed_rad_s", self.max_speed_rad_s, "must be > 0")
 
     @property
     def motor_target_rad(self) -> float:
@@ -108,6 +112,8 @@ class SeaApp(App):
         self.link.reset()
         self.estimator.reset()
         self.planner: FirPlanner | None = None
+        self._last_k: int | None = None
+        self._last_pos = (0.0, 0.0)
 
     def _make_planner(self, theta0: float) -> FirPlanner:
         base = BangBangTrajectory(theta0, self.task.motor_target_rad, self._traj.accel_time_s)
@@ -115,11 +121,22 @@ class SeaApp(App):
 
     def tick(self, k: int, t_s: float, feedback: dict[int, tuple]) -> tuple[list[float], tuple]:
         motor_raw, load_raw = feedback[1][0], feedback[1][1]
-        theta = self.motor.update(int(motor_raw))
-        q = self.link.update(int(load_raw))
+        theta = self.motor.peek(int(motor_raw))
+        q = self.link.peek(int(load_raw))
+        elapsed = 1
+        if self._last_k is not None:
+            elapsed = k - self._last_k
+            step = self.task.max_speed_rad_s * elapsed * self.period_s
+            if abs(theta - self._last_pos[0]) > step or abs(q - self._last_pos[1]) > step:
+                raise FrameError("implausible", f"tick {k}: motor moved {theta - self._last_pos[0]:+.4f} rad, "
+                                 f"link {q - self._last_pos[1]:+.4f} rad in {elapsed} period(s) "
+                                 f"(limit {self.task.max_speed_rad_s:g} rad/s)")
+        self.motor.commit()
+        self.link.commit()
+        self._last_k, self._last_pos = k, (theta, q)
         if self.planner is None:
             self.planner = self._make_planner(theta)
-        theta_dot, q_dot = self.estimator.update([theta, q])
+        theta_dot, q_dot = self.estimator.update([theta, q], elapsed)
         theta_d, theta_d_dot, _ = self.planner(t_s)
         demand = self.law.update(theta_d, theta_d_dot, theta, theta_dot, q)
         cmd = self.limiter(demand)

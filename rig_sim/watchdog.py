@@ -1,0 +1,61 @@
+"""The drive's watchdogs (CiA 301/402 behaviour, as ODrive and moteus users know it: a fault is
+latched until an explicit fault reset).
+
+Per drive, counted in SYNC periods so lockstep runs stay deterministic:
+
+- **command timeout**: no valid torque command for ``command_timeout_syncs`` consecutive SYNCs
+  while operation enabled -> fault (EMCY 0x8250 RPDO timeout);
+- **heartbeat consumer**: no controller heartbeat for ``heartbeat_timeout_syncs`` SYNCs while
+  operation enabled -> fault (EMCY 0x8130 heartbeat error); 0 disables it.
+
+The SYNC-loss watchdog needs wall time, so it lives in the I/O layer
+(:class:`rig_sim.service.RigService`), which calls :meth:`rig_sim.node.RigNode.sync_lost`.
+"""
+
+from __future__ import annotations
+
+__all__ = ["DriveWatchdog"]
+
+
+class DriveWatchdog:
+    """Command and heartbeat supervision of one drive.
+
+    :param command_timeout_syncs: SYNCs without a valid command that fault the drive (>= 1).
+    :param heartbeat_timeout_syncs: SYNCs without a controller heartbeat that fault it (0: off).
+    """
+
+    def __init__(self, command_timeout_syncs: int, heartbeat_timeout_syncs: int) -> None:
+        self.command_timeout = command_timeout_syncs
+        self.heartbeat_timeout = heartbeat_timeout_syncs
+        self.reset(0)
+
+    def reset(self, periods: int) -> None:
+        """Re-arm (at enable, or after a fault reset) at rig period count *periods*."""
+        self.since_command = 0
+        self.since_heartbeat = 0
+        #: Period count at which the last valid command was latched.
+        self.last_valid_period = periods
+
+    def heartbeat(self) -> None:
+        """The controller's heartbeat arrived."""
+        self.since_heartbeat = 0
+
+    def on_sync(self, enabled: bool, got_command: bool, elapsed: int, periods: int) -> str | None:
+        """Account one SYNC (*elapsed* periods since the previous one).
+
+        :returns: ``"command_timeout"`` or ``"heartbeat_lost"`` when the drive must fault, else ``None``.
+        """
+        if not enabled:
+            self.reset(periods)
+            return None
+        if got_command:
+            self.since_command = 0
+            self.last_valid_period = periods
+        else:
+            self.since_command += elapsed
+        self.since_heartbeat += elapsed
+        if self.since_command >= self.command_timeout:
+            return "command_timeout"
+        if self.heartbeat_timeout and self.since_heartbeat > self.heartbeat_timeout:
+            return "heartbeat_lost"
+        return None
