@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from dbc.configfile import ConfigError, bind, locate, require, to_table
+from dbc.schedule import every_syncs
 from firmware_py.apps import APPS, App, laws_for
 
 __all__ = ["ControllerParams", "ControllerSetup", "controller_setup_from_doc", "build_app"]
@@ -22,8 +23,9 @@ class ControllerParams:
 
     #: Watchdog on every expected answer (feedback, status) in lockstep mode (s, wall time).
     response_timeout_s: float = 1.0
-    #: HEARTBEAT_CONTROLLER goes out every this many ticks.
-    heartbeat_every: int = 100
+    #: HEARTBEAT_CONTROLLER goes out every this many ticks. Default: the DBC's
+    #: ``CanrigEverySyncs`` of HEARTBEAT_CONTROLLER (100).
+    heartbeat_every: int = every_syncs("HEARTBEAT_CONTROLLER")
 
     def __post_init__(self) -> None:
         require(self.response_timeout_s > 0, "response_timeout_s", self.response_timeout_s, "must be > 0")

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from dbc.configfile import ConfigError, bind, locate, require, to_table
+from dbc.schedule import every_syncs
 from rig_sim.plants import PLANTS, params_class
 
 __all__ = ["RigParams", "RigSetup", "rig_setup_from_doc"]
@@ -23,9 +24,10 @@ class RigParams:
     #: RK4 sub-steps per SYNC period (the smoothed Coulomb term needs h <= 0.16 ms).
     substeps: int = 10
     #: STATUS_n goes out every this many SYNCs (and whenever the statusword changes).
-    status_every: int = 10
-    #: HEARTBEAT_n goes out every this many SYNCs.
-    heartbeat_every: int = 100
+    #: Default: the DBC's ``CanrigEverySyncs`` of STATUS_n (10).
+    status_every: int = every_syncs("STATUS_1")
+    #: HEARTBEAT_n goes out every this many SYNCs. Default: the DBC's, of HEARTBEAT_n (100).
+    heartbeat_every: int = every_syncs("HEARTBEAT_1")
     #: Standard deviation of Gaussian encoder noise (counts), from the seeded RNG. 0: none.
     encoder_noise_counts: float = 0.0
     #: Relative parameter mismatch: every physical parameter is scaled by 1 + spread * U(-1, 1)

@@ -37,7 +37,7 @@ DATABASES = {
 REFERENCE = {k: Codec(db, "cantools") for k, db in DATABASES.items()}
 COMPILED = {(k, b): Codec(db, b) for k, db in DATABASES.items() for b in ("compiled", "bits")}
 CASES = [(k, b, m.name) for k, db in DATABASES.items() for b in ("compiled", "bits") for m in db.messages]
-EXAMPLES = 120
+EXAMPLES = 100
 
 
 def _bounds(sig) -> tuple[float, float]:

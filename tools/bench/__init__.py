@@ -1,0 +1,62 @@
+"""``canrig bench``: measurements of the codec, the bus and (later) the closed loop.
+
+Each section is a module with ``measure``, ``to_json`` and ``table``; :func:`run_bench` runs them
+in order and merges their JSON. Sections so far: (d) :mod:`tools.bench.codec` (cantools against
+canrig's codec, per message) and (e) :mod:`tools.bench.load` (worst-case bus load per plant).
+"""
+
+from __future__ import annotations
+
+import platform
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import cantools
+
+from tools.bench import codec, load
+from tools.bench.timing import FULL, QUICK
+
+__all__ = ["BenchResult", "run_bench"]
+
+
+@dataclass
+class BenchResult:
+    """What a bench run produced: the JSON document and the text tables."""
+
+    data: dict[str, Any] = field(default_factory=dict)
+    tables: list[str] = field(default_factory=list)
+
+    def text(self) -> str:
+        """All tables, blank-line separated."""
+        return "\n\n".join(self.tables)
+
+
+def run_bench(quick: bool = False, note: Callable[[str], None] | None = None) -> BenchResult:
+    """Run every section.
+
+    :param quick: fewer, shorter repeats (:data:`tools.bench.timing.QUICK`).
+    :param note: called with a short label as each section starts (progress display).
+    """
+    plan = QUICK if quick else FULL
+    t0 = time.perf_counter()
+    result = BenchResult()
+    result.data["bench"] = {
+        "quick": quick, "repeat": plan.repeat, "repeat_target_ms": plan.target_ns / 1e6,
+        "python": sys.version.split()[0], "cantools": cantools.__version__,
+        "machine": f"{platform.machine()} {platform.system()} {platform.release()}",
+    }
+    if note:
+        note("codec: cantools vs canrig, every message")
+    rows = codec.measure(plan)
+    result.data.update(codec.to_json(rows))
+    result.tables.append(codec.table(rows))
+    if note:
+        note("bus load")
+    loads = load.measure()
+    result.data.update(load.to_json(loads))
+    result.tables.append(load.table(loads))
+    result.data["bench"]["elapsed_s"] = round(time.perf_counter() - t0, 2)
+    return result

@@ -1,0 +1,54 @@
+"""``canrig bench``: how fast the codec is, and how loaded the bus is."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from tools.cli.common import UsageError
+
+__all__ = ["add_subparser"]
+
+DESCRIPTION = """\
+Measure, side by side in one run:
+  (d) encode and decode of every DBC message with cantools and with canrig's compiled codec
+      (us per frame, best of N perf_counter_ns loops, measured round-robin; ratio = cantools/canrig);
+  (e) the worst-case bus load (bit stuffing included) of each plant's frame schedule at 1 kHz on
+      1 Mbit/s, computed from the DBC.
+Prints a table; --json FILE writes the numbers (codec_speedup, bus_load_pct, ...).
+--quick takes a few seconds, the full bench well under a minute.
+"""
+
+
+def add_subparser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("bench", help="benchmark the codec and budget the bus load", description=DESCRIPTION,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON to FILE")
+    p.add_argument("--quick", action="store_true", help="fewer and shorter repeats (noisier)")
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
+    p.set_defaults(func=_main)
+
+
+def _main(args: argparse.Namespace) -> int:
+    from tools.bench import run_bench  # imported late: keeps `canrig --help` fast
+
+    if args.json is not None and not args.json.parent.is_dir():
+        raise UsageError(f"--json {args.json}: directory {args.json.parent} does not exist")
+    verbose = sys.stderr.isatty()
+
+    def note(label: str) -> None:
+        if verbose:
+            print(f"bench: {label} ...", file=sys.stderr, flush=True)
+
+    result = run_bench(quick=args.quick, note=note)
+    print(result.text())
+    print(f"\nbench {'--quick ' if args.quick else ''}took {result.data['bench']['elapsed_s']:.1f} s")
+    if args.json is not None:
+        try:
+            args.json.write_text(json.dumps(result.data, indent=2) + "\n")
+        except OSError as exc:
+            raise UsageError(f"--json {args.json}: cannot write: {exc.strerror}") from None
+        print(f"json: {args.json}")
+    return 0
