@@ -64,11 +64,15 @@ class Codec:
         return self.by_name[name]
 
 
-@lru_cache(maxsize=None)
 def get_codec(backend: str = "compiled") -> Codec:
-    """The codec of the canonical DBC (built once per backend).
+    """The codec of the canonical DBC (built once per backend: ``get_codec() is get_codec("compiled")``).
 
     :param backend: ``compiled`` (the hot path), ``bits`` or ``cantools`` (the reference).
     :raises ValueError: for an unknown backend.
     """
+    return _cached_codec(backend)
+
+
+@lru_cache(maxsize=None)
+def _cached_codec(backend: str) -> Codec:
     return Codec(load_database(), backend)

@@ -7,8 +7,8 @@ codec (:attr:`CompiledMessageCodec.source`) and shown in tracebacks. Two packing
 
 ``struct``
     every signal (the CRC byte aside) is little-endian, byte-aligned and 8, 16, 32 or 64 bits wide
-    (or an IEEE float of 16, 32 or 64 bits): one :class:`struct.Struct` packs or unpacks them all
-    in one C call.
+    (or an IEEE float of 32 or 64 bits whose range float32 can hold): one :class:`struct.Struct`
+    packs or unpacks them all in one C call.
 ``bits``
     anything else (a 24-bit field, odd bit offsets, big-endian "Motorola" signals): the payload is
     one Python ``int``, every signal a shift and a mask; signed fields are sign-extended with
@@ -55,7 +55,35 @@ __all__ = ["CompiledMessageCodec", "SignalPlan", "compile_message", "STRATEGIES"
 STRATEGIES = ("auto", "struct", "bits")
 
 _INT_CODES = {8: "b", 16: "h", 32: "i", 64: "q"}
-_FLOAT_CODES = {16: "e", 32: "f", 64: "d"}
+#: IEEE floats, as the DBC has them (``SIG_VALTYPE_`` 1 and 2).
+_FLOAT_CODES = {32: "f", 64: "d"}
+_FLT_MAX = struct.unpack("<f", b"\xff\xff\x7f\x7f")[0]
+
+
+def _f32_bits(value: float, _pack: Callable[[float], bytes] = struct.Struct("<f").pack) -> int:
+    """Bit pattern of *value* as a float32, overflowing to +-inf as cantools' C cast does."""
+    try:
+        return int.from_bytes(_pack(value), "little")
+    except (OverflowError, struct.error):  # a float, or an int, past the largest float32
+        as_double = float(value)  # an int beyond any double still raises OverflowError, as in cantools
+        return 0x7F800000 if as_double > 0 else 0xFF800000
+
+
+def _f64_bits(value: float, _pack: Callable[[float], bytes] = struct.Struct("<d").pack) -> int:
+    """Bit pattern of *value* as a float64."""
+    return int.from_bytes(_pack(value), "little")
+
+
+def _f32_from(bits: int, _unpack: Callable[[bytes], tuple[float]] = struct.Struct("<f").unpack) -> float:
+    """The float32 whose bit pattern is *bits*."""
+    return _unpack(bits.to_bytes(4, "little"))[0]
+
+
+def _f64_from(bits: int, _unpack: Callable[[bytes], tuple[float]] = struct.Struct("<d").unpack) -> float:
+    """The float64 whose bit pattern is *bits*."""
+    return _unpack(bits.to_bytes(8, "little"))[0]
+
+
 #: One-byte ``bytes`` objects, indexed by value: the CRC byte without an allocation.
 _BYTE = tuple(bytes((i,)) for i in range(256))
 
@@ -92,12 +120,20 @@ class SignalPlan:
     signed: bool
     is_float: bool
     kind: str
+    #: For a float32: whether its DBC range (or the lack of one) reaches past the largest float32,
+    #: which cantools packs as +-inf and :mod:`struct` refuses: then only the bits path will do.
+    may_overflow: bool = False
 
     @classmethod
     def of(cls, index: int, signal: cantools.database.can.Signal) -> SignalPlan:
         """The plan of cantools signal *signal*, number *index* in the tuple."""
+        conv = signal.conversion
+        overflow = False
+        if conv.is_float and signal.length == 32:
+            ends = [signal.minimum, signal.maximum]
+            overflow = None in ends or any(abs((e - conv.offset) / conv.scale) > _FLT_MAX for e in ends)
         return cls(index, signal.name, signal.start, signal.length, signal.byte_order == "big_endian",
-                   signal.is_signed, signal.conversion.is_float, _conversion_kind(signal.conversion))
+                   signal.is_signed, conv.is_float, _conversion_kind(conv), overflow)
 
     @property
     def struct_code(self) -> str | None:
@@ -105,7 +141,7 @@ class SignalPlan:
         if self.big_endian or self.start % 8:
             return None
         if self.is_float:
-            return _FLOAT_CODES.get(self.length)
+            return None if self.may_overflow else _FLOAT_CODES.get(self.length)
         code = _INT_CODES.get(self.length)
         return None if code is None else (code if self.signed else code.upper())
 
@@ -209,11 +245,8 @@ class CompiledMessageCodec(MessageCodec):
             src.append(f"        body = _pack({args})")
         else:
             src += [f"        r{p.index} = {self._raw_expr(p)}" for p in self.plans] or ["        pass"]
-            for p in self.plans:
-                if p.is_float:
-                    fmt = struct.Struct("<" + _FLOAT_CODES[p.length])
-                    ns[f"_fbits{p.index}"] = (lambda f, _p=fmt.pack: int.from_bytes(_p(f), "little"))
-                    src.append(f"        r{p.index} = _fbits{p.index}(r{p.index})")
+            ns["_f32_bits"], ns["_f64_bits"] = _f32_bits, _f64_bits
+            src += [f"        r{p.index} = _f{p.length}_bits(r{p.index})" for p in self.plans if p.is_float]
         src += ["    except (ValueError, TypeError, OverflowError, _struct_error) as exc:",
                 "        raise _self.cannot_encode(values, exc) from None"]
         ns["_struct_error"] = struct.error
@@ -280,9 +313,8 @@ class CompiledMessageCodec(MessageCodec):
                 word = "xb" if p.big_endian else "x"
                 raw = f"({word} >> {shift} & {mask:#x})" if shift else f"({word} & {mask:#x})"
                 if p.is_float:
-                    ns[f"_ffrom{p.index}"] = (lambda b, _u=struct.Struct("<" + _FLOAT_CODES[p.length]).unpack,
-                                              _n=p.length // 8: _u(b.to_bytes(_n, "little"))[0])
-                    raw = f"_ffrom{p.index}{raw}"
+                    ns["_f32_from"], ns["_f64_from"] = _f32_from, _f64_from
+                    raw = f"_f{p.length}_from{raw}"
                 elif p.signed:
                     sign = 1 << (p.length - 1)
                     raw = f"(({raw} ^ {sign:#x}) - {sign:#x})"

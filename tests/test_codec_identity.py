@@ -57,6 +57,7 @@ def physical(sig) -> st.SearchStrategy:
     lo, hi = _bounds(sig)
     parts = [st.sampled_from([lo, hi]), st.floats(float(lo), float(hi)).filter(lambda v: lo <= v <= hi)]
     if sig.conversion.is_float:
+        parts.append(st.integers(math.ceil(lo), math.floor(hi)))
         if sig.length == 32:
             parts.append(st.floats(width=32, allow_nan=False, allow_infinity=False).filter(lambda v: lo <= v <= hi))
         return st.one_of(parts)
