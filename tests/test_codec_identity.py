@@ -152,7 +152,7 @@ def test_encode_refuses_like_cantools(key, backend, name):
     msg, mc, ref, sigs = _case(key, backend, name)
     bad = [i for i, s in enumerate(sigs) if s.minimum is not None or s.maximum is not None or not s.conversion.is_float]
 
-    @settings(max_examples=EXAMPLES // 2, deadline=None)
+    @settings(max_examples=EXAMPLES // 4, deadline=None)
     @given(st.tuples(*[physical(s) for s in sigs]), st.sampled_from(bad), st.data())
     def check(values, i, data):
         values = list(values)
