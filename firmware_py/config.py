@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from dbc.configfile import ConfigError, bind, locate, require, to_table
+from dbc.schedule import every_syncs
 from firmware_py.apps import APPS, App, laws_for
 from firmware_py.scheduler import RealtimeParams
 
@@ -23,8 +24,9 @@ class ControllerParams:
 
     #: Watchdog on every expected answer (feedback, status) in lockstep mode (s, wall time).
     response_timeout_s: float = 1.0
-    #: HEARTBEAT_CONTROLLER goes out every this many ticks.
-    heartbeat_every: int = 100
+    #: HEARTBEAT_CONTROLLER goes out every this many ticks. Default: the DBC's
+    #: ``CanrigEverySyncs`` of HEARTBEAT_CONTROLLER (100).
+    heartbeat_every: int = every_syncs("HEARTBEAT_CONTROLLER")
     #: How long to wait for the drives' boot-up heartbeats at start (s, wall time).
     bootup_timeout_s: float = 10.0
     #: Ticks the last command is held when feedback is missing or rejected; one more faults.

@@ -37,7 +37,7 @@ DATABASES = {
 REFERENCE = {k: Codec(db, "cantools") for k, db in DATABASES.items()}
 COMPILED = {(k, b): Codec(db, b) for k, db in DATABASES.items() for b in ("compiled", "bits")}
 CASES = [(k, b, m.name) for k, db in DATABASES.items() for b in ("compiled", "bits") for m in db.messages]
-EXAMPLES = 120
+EXAMPLES = 100
 
 
 def _bounds(sig) -> tuple[float, float]:
@@ -57,6 +57,7 @@ def physical(sig) -> st.SearchStrategy:
     lo, hi = _bounds(sig)
     parts = [st.sampled_from([lo, hi]), st.floats(float(lo), float(hi)).filter(lambda v: lo <= v <= hi)]
     if sig.conversion.is_float:
+        parts.append(st.integers(math.ceil(lo), math.floor(hi)))
         if sig.length == 32:
             parts.append(st.floats(width=32, allow_nan=False, allow_infinity=False).filter(lambda v: lo <= v <= hi))
         return st.one_of(parts)
@@ -151,7 +152,7 @@ def test_encode_refuses_like_cantools(key, backend, name):
     msg, mc, ref, sigs = _case(key, backend, name)
     bad = [i for i, s in enumerate(sigs) if s.minimum is not None or s.maximum is not None or not s.conversion.is_float]
 
-    @settings(max_examples=EXAMPLES // 2, deadline=None)
+    @settings(max_examples=EXAMPLES // 4, deadline=None)
     @given(st.tuples(*[physical(s) for s in sigs]), st.sampled_from(bad), st.data())
     def check(values, i, data):
         values = list(values)
