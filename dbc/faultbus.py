@@ -10,10 +10,13 @@ Spec syntax (``--fault``, repeatable), ``[SIDE:]KIND=ARGS[@MESSAGE]``:
 ========================  =====================================================================
 ``drop=P``                drop each frame with probability P
 ``burst=P:L``             with probability P per frame, drop that frame and the next L-1
+                          (counted per frame; ``SIDE:bursts`` counts the bursts)
 ``delay=P:N``             hold a frame back and send it after the next N frames of this node
 ``duplicate=P``           send a frame twice
 ``reorder=P``             swap a frame with the next frame of this node
-``corrupt=P``             flip one random data bit (protected frames then fail their CRC)
+``corrupt=P``             flip one random data bit of a frame the E2E CRC protects (it then
+                          fails its CRC on receipt); an unprotected frame (SYNC, NMT,
+                          heartbeat) is lost instead, as CAN's own CRC-15 would discard it
 ``stuck=T0:DUR``          encoder frames repeat the counts sampled at T0 s for DUR s (valid
                           CRC and SYNC counter: a frozen encoder, not a broken frame)
 ``spike=T:COUNTS``        the encoder sample at T s is off by COUNTS counts (valid frame)
@@ -116,6 +119,7 @@ class FaultyBus(can.BusABC):
         self._held: list[list[Any]] = []   # [frames_to_wait, msg]
         self._swap: can.Message | None = None
         self._burst_left = 0
+        self._burst: FaultSpec | None = None
         self._encoder_ticks: Counter[int] = Counter()
         self._stuck_values: dict[int, tuple] = {}
         super().__init__(channel=getattr(inner, "channel_info", "faulty"))
@@ -175,6 +179,10 @@ class FaultyBus(can.BusABC):
             return msg
         return can.Message(arbitration_id=msg.arbitration_id, data=mc.encode(values), is_extended_id=False)
 
+    def _protected(self, msg: can.Message) -> bool:
+        mc = self._codec.by_id.get(msg.arbitration_id)
+        return mc is not None and mc.protected and len(msg.data) == mc.length
+
     def _signal_range(self, name: str, signal: str) -> tuple[int, int]:
         from dbc import message
 
@@ -187,10 +195,11 @@ class FaultyBus(can.BusABC):
             msg = self._encoder_fault(msg, name)
         out: list[can.Message] = []
         dropped = False
-        if self._burst_left > 0:
+        burst = self._burst
+        if self._burst_left > 0 and burst is not None and self._applies(burst, name):
             self._burst_left -= 1
             dropped = True
-            self.injected["burst_frames"] += 1
+            self._count(burst)
         rng = self.rng
         for f in self.faults:
             if dropped or f.kind in ("stuck", "spike") or not self._applies(f, name):
@@ -201,11 +210,13 @@ class FaultyBus(can.BusABC):
             self._count(f)
             if f.kind == "drop":
                 dropped = True
-            elif f.kind == "burst":
+            elif f.kind == "burst":  # counted per frame dropped; bursts started under "<side>:bursts"
                 dropped = True
-                self._burst_left = int(f.args[1]) - 1
-                self.injected["burst_frames"] += 1
-            elif f.kind == "corrupt" and msg.dlc:
+                self._burst, self._burst_left = f, int(f.args[1]) - 1
+                self.injected[f"{f.side}:bursts"] += 1
+            elif f.kind == "corrupt" and not self._protected(msg):
+                dropped = True  # the bus's CRC-15 catches it: the frame never arrives
+            elif f.kind == "corrupt":
                 data = bytearray(msg.data)
                 bit = rng.randrange(8 * len(data))
                 data[bit // 8] ^= 1 << (bit % 8)

@@ -19,6 +19,7 @@ from dbc.configfile import ConfigError, read_toml
 from firmware_py.apps import APPS
 from firmware_py.config import build_app, controller_setup_from_doc
 from firmware_py.loop import LockstepLoop
+from firmware_py.realtime import RealtimeLoop
 
 __all__ = ["build_parser", "main"]
 
@@ -30,6 +31,7 @@ def build_parser(prog: str = "python -m firmware_py") -> argparse.ArgumentParser
     p.add_argument("--law", help="control law (default: run.law, else the plant's first)")
     p.add_argument("--rate", type=float, metavar="HZ", help="control and SYNC rate (default 1000)")
     p.add_argument("--duration", type=float, metavar="S", help="experiment length (default 5)")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), help="lockstep (default) or realtime")
     p.add_argument("--out", type=Path, metavar="DIR", help="write samples.csv and controller.json here")
     can_cli.add_bus_arguments(p)
     return p
@@ -41,7 +43,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m firmware_py") -> 
         doc, source = read_toml(args.config) if args.config else ({}, None)
         run = doc.setdefault("run", {})
         for key, value in (("plant", args.plant), ("law", args.law), ("rate_hz", args.rate),
-                           ("duration_s", args.duration)):
+                           ("duration_s", args.duration), ("mode", args.mode)):
             if value is not None:
                 run[key] = value
         setup = controller_setup_from_doc(doc, file=args.config, source=source)
@@ -57,12 +59,21 @@ def main(argv: list[str] | None = None, prog: str = "python -m firmware_py") -> 
         print(f"{prog}: error: cannot open the bus: {exc.__cause__ or exc}", file=sys.stderr)
         return 2
     app = build_app(setup)
+    common = dict(rate_hz=setup.rate_hz, ticks=max(1, round(duration * setup.rate_hz)), params=setup.controller,
+                  boot="reset")
     try:
-        result = LockstepLoop(bus, app, rate_hz=setup.rate_hz, ticks=max(1, round(duration * setup.rate_hz)),
-                              params=setup.controller).run()
+        if run.get("mode") == "realtime":
+            result = RealtimeLoop(bus, app, realtime=setup.realtime, **common).run()
+        else:
+            result = LockstepLoop(bus, app, **common).run()
     finally:
-        bus.shutdown()
+        try:
+            bus.shutdown()
+        except Exception:  # noqa: BLE001 - a dead transport may fail to close
+            pass
     summary = {"ticks": result.ticks, "faults": result.faults, "interrupted": result.interrupted,
+               "deadline_misses": result.deadline_misses, "missing_feedback": result.missing_feedback,
+               "held_ticks": result.held_ticks, "loop": result.loop,
                "frames": {"sent": dict(result.frames_sent), "received": dict(result.frames_received),
                           "rejected": dict(result.frames_rejected)}}
     if args.out is not None:

@@ -62,6 +62,8 @@ class LoopResult:
     frames_sent: Counter = field(default_factory=Counter)
     frames_received: Counter = field(default_factory=Counter)
     frames_rejected: Counter = field(default_factory=Counter)
+    #: Frames not addressed to the controller (its own echo, other nodes' traffic).
+    frames_ignored: int = 0
     faults: list[dict[str, Any]] = field(default_factory=list)
     deadline_misses: int = 0
     #: Ticks without the feedback frame of every node.
@@ -158,6 +160,7 @@ class ControlLoop:
             res.frames_rejected[exc.reason] += 1
             return
         if rx is None:
+            res.frames_ignored += 1
             return
         res.frames_received[rx.name] += 1
         kind, values = rx.kind, rx.values

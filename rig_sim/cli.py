@@ -16,6 +16,7 @@ from pathlib import Path
 from can import cli as can_cli
 
 from dbc.configfile import ConfigError, read_toml
+from dbc.faultbus import FaultyBus
 from dbc.rt import enter_sched_fifo
 from rig_sim.config import rig_setup_from_doc
 from rig_sim.node import RigNode
@@ -71,6 +72,9 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
         refused = enter_sched_fifo(args.sched_fifo)
         if refused:
             print(f"{prog}: warning: {refused}; serving under normal scheduling", file=sys.stderr)
+    injector = None
+    if setup.faults:
+        injector = bus = FaultyBus(bus, list(setup.faults), seed=2 * setup.seed + 1, period_s=setup.period_s)
     service = RigService(bus, RigNode(setup))
     status = 0
     try:
@@ -87,5 +91,7 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
         if args.out is not None:
             args.out.mkdir(parents=True, exist_ok=True)
             metrics = service.metrics()
+            if injector is not None:
+                metrics["faults_injected"] = dict(sorted(injector.injected.items()))
             (args.out / "rig-metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     return status

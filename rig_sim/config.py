@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from dbc.configfile import ConfigError, bind, locate, require, to_table
+from dbc.faultbus import parse_fault
 from dbc.schedule import every_syncs
 from rig_sim.plants import PLANTS, params_class
 
@@ -66,6 +67,8 @@ class RigSetup:
     plant_params: Any
     #: ``lockstep`` or ``realtime`` (selects the SYNC-loss timeout).
     mode: str = "lockstep"
+    #: Faults injected on the rig's transmit side (``run.faults`` entries for side ``rig``).
+    faults: tuple = ()
 
     @property
     def period_s(self) -> float:
@@ -112,5 +115,14 @@ def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, s
     rig = bind(RigParams, table, name="rig", file=file, source=source)
     plant_params = bind(params_class(plant), plant_tables.get(plant, {}), name=f"rig.{plant}", file=file, source=source)
     mode = run.get("mode", "lockstep")
+    faults = []
+    for spec in run.get("faults", ()):
+        try:
+            f = parse_fault(spec)
+        except (ValueError, TypeError) as exc:
+            raise ConfigError(f"run.faults: {exc}", file=file, line=locate(source, "run", "faults"),
+                              key="run.faults") from None
+        if f.side == "rig":
+            faults.append(f)
     return RigSetup(plant=plant, rate_hz=float(rate), seed=seed, rig=rig, plant_params=plant_params,
-                    mode=mode if mode in ("lockstep", "realtime") else "lockstep")
+                    mode=mode if mode in ("lockstep", "realtime") else "lockstep", faults=tuple(faults))

@@ -91,6 +91,8 @@ class RigNode:
         self._reported_status: dict[int, int | None] = {n: None for n in self.drives}
         self.rx: Counter[str] = Counter()
         self.rejected: Counter[str] = Counter()
+        #: Frames on the bus not addressed to the rig (other nodes' traffic).
+        self.ignored = 0
         self.physics_steps = 0
         self.late_commands = 0
         self.missing_commands = 0
@@ -119,6 +121,7 @@ class RigNode:
             self.rejected[exc.reason] += 1
             return []
         if rx is None:
+            self.ignored += 1
             return []
         self.rx[rx.name] += 1
         kind = rx.kind
@@ -291,6 +294,7 @@ class RigNode:
             "duplicate_syncs": self.duplicate_syncs,
             "frames_received": dict(sorted(self.rx.items())),
             "frames_rejected": dict(sorted(self.rejected.items())),
+            "frames_ignored": self.ignored,
             "saturations": {str(n): d.saturations for n, d in self.drives.items()},
             "faults": list(self.faults),
         }

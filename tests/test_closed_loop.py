@@ -38,7 +38,7 @@ def test_run_folder_contents(sea_run):
     for key in ("plant", "law", "mode", "rate_hz", "duration_s", "ticks", "deadline_misses", "trace_digest",
                 "faults", "frames", "joints"):
         assert key in m, key
-    assert set(m["frames"]) == {"sent", "received", "rejected"}
+    assert set(m["frames"]) >= {"sent", "received", "rejected"}
     for key in ("name", "target_rad", "settling_time_s", "overshoot_rad", "residual_pp_rad",
                 "steady_state_error_rad", "peak_demand_nm", "peak_torque_nm", "torque_limit_nm", "limit_hit",
                 "rms_error_rad", "rms_error_after_2s_rad", "max_error_after_2s_rad"):

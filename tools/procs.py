@@ -2,7 +2,8 @@
 
 Children get their own process group, so a Ctrl-C in the terminal reaches only canrig, which then
 shuts the drives down over the bus before it stops the children itself (SIGINT, then SIGTERM, then
-SIGKILL). Every child is stopped by its PID on the way out, also when the run fails.
+SIGKILL). Every child is stopped by its PID on the way out, also when the run fails; on Linux a
+child also gets SIGTERM if canrig itself dies (PR_SET_PDEATHSIG), so none is ever orphaned.
 """
 
 from __future__ import annotations
@@ -16,6 +17,16 @@ from collections.abc import Sequence
 from pathlib import Path
 
 __all__ = ["ChildProcess", "Children", "python_module"]
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
+    """Linux: the child gets SIGTERM when canrig dies, even by SIGKILL (prctl PR_SET_PDEATHSIG)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
 
 
 def python_module(module: str, *args: str) -> list[str]:
@@ -41,6 +52,7 @@ class ChildProcess:
             self.argv, stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE if capture_stdout else self._log, stderr=self._log,
             start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
         )
         self.pid = self.proc.pid
 

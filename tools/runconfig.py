@@ -15,7 +15,8 @@ from typing import Any, Literal
 
 import tomli_w
 
-from dbc.configfile import ConfigError, bind, locate, read_toml, require, to_table
+from dbc.configfile import ConfigError, ParamError, bind, locate, read_toml, require, to_table
+from dbc.faultbus import parse_fault
 from firmware_py.apps import APPS, laws_for
 from firmware_py.config import ControllerSetup, controller_setup_from_doc
 from rig_sim.config import RigSetup, rig_setup_from_doc
@@ -52,8 +53,10 @@ class RunParams:
     duration_s: float = 5.0
     #: Control rate = SYNC rate (Hz).
     rate_hz: float = 1000.0
-    #: Seed of the rig's RNG (noise, parameter spread).
+    #: Seed of the rig's RNG (noise, parameter spread) and of the fault injectors.
     seed: int = 0
+    #: Injected faults, ``[SIDE:]KIND=ARGS[@MESSAGE]`` each (see :mod:`dbc.faultbus`).
+    faults: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         require(self.plant in APPS, "plant", self.plant, f"must be one of {', '.join(sorted(APPS))}")
@@ -69,6 +72,11 @@ class RunParams:
         require(self.bus == "external" or not (self.interface or self.channel), "interface", self.interface,
                 f"interface/channel apply to bus = \"external\" only (bus is {self.bus!r})")
         require(self.bitrate >= 0, "bitrate", self.bitrate, "must be >= 0")
+        for spec in self.faults:
+            try:
+                parse_fault(spec)
+            except ValueError as exc:
+                raise ParamError("faults", spec, str(exc)) from None
 
     @property
     def period_s(self) -> float:

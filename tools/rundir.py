@@ -44,6 +44,8 @@ def build_metrics(resolved: Resolved, result: Any, *, trace_digest: str, trace: 
         "completed": not result.faulted and not result.interrupted,
         "interrupted": result.interrupted,
         "deadline_misses": result.deadline_misses,
+        "missing_feedback": result.missing_feedback,
+        "held_ticks": result.held_ticks,
         "late_commands": (rig or {}).get("late_commands"),
         "trace_digest": trace_digest,
         "faults": result.faults + ([{"reason": "refused", "tick": None, "node": None, "detail": result.refused}]
@@ -52,6 +54,7 @@ def build_metrics(resolved: Resolved, result: Any, *, trace_digest: str, trace: 
             "sent": dict(sorted(result.frames_sent.items())),
             "received": dict(sorted(result.frames_received.items())),
             "rejected": dict(sorted(result.frames_rejected.items())),
+            "ignored": result.frames_ignored,
         },
         "trace": trace,
         "rig": rig,

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from dbc.faultbus import FaultyBus, parse_fault
 from firmware_py.config import build_app
 from firmware_py.loop import ControlLoop, LockstepLoop, LoopResult
 from firmware_py.realtime import RealtimeLoop
@@ -59,6 +60,11 @@ class _InprocRig:
     def __init__(self, resolved: Resolved, spec: BusSpec, threaded: bool) -> None:
         self.synchronous = spec.kind == "virtual"
         self.bus = spec.open()
+        self.injector: FaultyBus | None = None
+        setup = resolved.rig
+        if setup.faults:
+            self.injector = self.bus = FaultyBus(self.bus, list(setup.faults), seed=2 * setup.seed + 1,
+                                                 period_s=setup.period_s)
         self.service = RigService(self.bus, RigNode(resolved.rig))
         self.service.start()
         self._stop = threading.Event()
@@ -75,7 +81,10 @@ class _InprocRig:
         return handled if self.synchronous else None
 
     def metrics(self) -> dict[str, Any]:
-        return self.service.metrics()
+        m = self.service.metrics()
+        if self.injector is not None:
+            m["faults_injected"] = dict(sorted(self.injector.injected.items()))
+        return m
 
     def stop(self) -> None:
         if self._thread is not None:
@@ -124,6 +133,7 @@ def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] 
     children = Children()
     buses: list[Any] = []
     inproc: _InprocRig | None = None
+    ctrl_injector: FaultyBus | None = None
     recorder: TraceRecorder | None = None
     rig_metrics_file: Path | None = None
     result: LoopResult | None = None
@@ -131,6 +141,11 @@ def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] 
         spec = _start_bus(resolved, children, out_dir)
         ctrl_bus = spec.open()
         buses.append(ctrl_bus)
+        ctrl_faults = [f for f in map(parse_fault, run_p.faults) if f.side == "ctrl"]
+        if ctrl_faults:
+            ctrl_injector = ctrl_bus = FaultyBus(ctrl_bus, ctrl_faults, seed=2 * run_p.seed + 2,
+                                                 period_s=run_p.period_s)
+            buses[-1] = ctrl_bus
         app = build_app(resolved.controller)
         recorder = TraceRecorder(None, out_dir / "trace.log", deferred=realtime,
                                  sim_period_s=None if realtime else run_p.period_s)
@@ -166,6 +181,10 @@ def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] 
                             rig=rig_metrics, joints=app.joints)
     if children.exit_codes:
         metrics["children"] = children.exit_codes
+    injected: dict[str, int] = dict((rig_metrics or {}).get("faults_injected", {}))
+    if ctrl_injector is not None:
+        injected.update(ctrl_injector.injected)
+    metrics["faults_injected"] = dict(sorted(injected.items()))
     write_run_folder(out_dir, resolved, result, metrics, app.joints)
     return RunOutcome(out_dir=out_dir, metrics=metrics, result=result)
 

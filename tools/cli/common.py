@@ -89,8 +89,12 @@ def format_metrics(m: dict[str, Any]) -> str:
         f"plant {m['plant']}  law {m['law']}  mode {m['mode']}  bus {m.get('bus', '-')}  "
         f"rate {m['rate_hz']:g} Hz  duration {m['duration_s']:g} s",
         f"ticks {m['ticks']}/{m.get('ticks_planned', m['ticks'])}  deadline misses {m['deadline_misses']}  "
-        f"faults {len(m['faults'])}  trace {m['trace']['frames']} frames  digest {m['trace_digest'][:16]}",
+        f"held {m.get('held_ticks', 0)}  faults {len(m['faults'])}  trace {m['trace']['frames']} frames  "
+        f"digest {m['trace_digest'][:16]}",
     ]
+    if m.get("faults_injected"):
+        lines.append("faults injected: " + ", ".join(f"{k} {v}" for k, v in m["faults_injected"].items())
+                     + "; rejected: " + (", ".join(f"{k} {v}" for k, v in m["frames"]["rejected"].items()) or "none"))
     rows = [
         ("joint", "settle s", "overshoot deg", "residual pp deg", "ss error deg", "rms err deg",
          "max err >2s deg", "peak demand Nm", "peak torque Nm", "limit Nm", "limit hit"),

@@ -51,6 +51,11 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=positive_float, metavar="S", help="experiment length in seconds (default 5)")
     p.add_argument("--rate", type=positive_float, metavar="HZ", help="control and SYNC rate (default 1000)")
     p.add_argument("--seed", type=nonneg_int, metavar="N", help="seed of the rig's RNG (default 0)")
+    p.add_argument("--fault", action="append", metavar="SPEC", dest="faults",
+                   help="inject a fault, repeatable: [SIDE:]KIND=ARGS[@MESSAGE] with SIDE rig (default: frames "
+                        "the rig sends) or ctrl (frames the controller sends) and KIND one of drop=P, burst=P:L, "
+                        "delay=P:N, duplicate=P, reorder=P, corrupt=P, stuck=T0:DUR, spike=T:COUNTS (encoder "
+                        "faults, rig side); e.g. --fault drop=0.01 --fault ctrl:corrupt=0.001. Seeded by --seed")
     p.add_argument("--config", type=Path, metavar="FILE", help="configuration file (TOML), e.g. a run's config.toml")
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default runs/<plant>-<law>-<UTC time>/)")
     p.add_argument("--quiet", action="store_true", help="print only the run folder")
@@ -86,5 +91,6 @@ def _main(args: argparse.Namespace) -> int:
         bus = "external"
     overrides = {"plant": args.plant, "law": args.law, "mode": args.mode, "rig": args.rig, "bus": bus,
                  "interface": args.interface, "channel": args.channel, "bitrate": args.bitrate,
-                 "duration_s": args.duration, "rate_hz": args.rate, "seed": args.seed}
+                 "duration_s": args.duration, "rate_hz": args.rate, "seed": args.seed,
+                 "faults": args.faults}
     return run_and_report(overrides, args.config, args.out, args.quiet)
