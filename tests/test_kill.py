@@ -27,10 +27,11 @@ class Rigup:
         self.cfg = tmp / "config.toml"
         self.cfg.write_text('[run]\nmode = "realtime"\nrate_hz = 1000.0\n')
         self.procs: list[subprocess.Popen] = []
-        self.server = self._start([PY, "-m", "tools.busserver"], stdout=subprocess.PIPE)
+        # as canrig starts them in real time: under SCHED_FIFO where allowed (they block, never spin)
+        self.server = self._start([PY, "-m", "tools.busserver", "--sched-fifo", "10"], stdout=subprocess.PIPE)
         self.url = self.server.stdout.readline().decode().strip()
         self.rig = self._start([PY, "-m", "rig_sim", "--config", str(self.cfg), "--out", str(tmp / "rig"),
-                                "-i", "remote", "-c", self.url])
+                                "--sched-fifo", "10", "-i", "remote", "-c", self.url])
         time.sleep(0.5)
 
     def _start(self, argv, **kw) -> subprocess.Popen:
