@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 from firmware_py.apps import APPS, laws_for
-from tools.cli.common import Progress, format_metrics, nonneg_int, positive_float
+from tools.cli.common import Progress, UsageError, format_metrics, nonneg_int, positive_float
+from tools.recorder import trace_format
 from tools.runconfig import BUSES, MODES, resolve
 from tools.rundir import default_run_dir
 
@@ -15,8 +16,10 @@ __all__ = ["add_subparser", "run_and_report"]
 
 DESCRIPTION = """\
 Run one experiment: the controller (firmware_py) against the rig (rig_sim), every frame between
-them a real CAN frame through python-can. Writes metrics.json, trace.log (candump format),
-config.toml (the complete effective configuration), samples.csv and plot.png into the run folder.
+them a real CAN frame through python-can. Writes metrics.json, trace.log (candump format; --trace
+FILE picks another path and, by its suffix, another format), config.toml (the complete effective
+configuration), samples.csv and plot.png into the run folder. `canrig replay DIR/trace.log`
+checks later whether the controller still sends exactly the same frames.
 
 Flags override the values of --config, so `canrig run --config runs/X/config.toml` repeats run X
 exactly and `canrig run --config runs/X/config.toml --duration 1` shortens it.
@@ -39,20 +42,29 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=nonneg_int, metavar="N", help="seed of the rig's RNG (default 0)")
     p.add_argument("--config", type=Path, metavar="FILE", help="configuration file (TOML), e.g. a run's config.toml")
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default runs/<plant>-<law>-<UTC time>/)")
+    p.add_argument("--trace", type=Path, metavar="FILE",
+                   help="trace file; its suffix picks the format: .log (candump), .asc, .blf, .csv, "
+                        "or .log.gz/.asc.gz/.csv.gz (default DIR/trace.log)")
     p.add_argument("--quiet", action="store_true", help="print only the run folder")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
     p.set_defaults(func=_main)
 
 
-def run_and_report(overrides: dict, config: Path | None, out: Path | None, quiet: bool) -> int:
+def run_and_report(overrides: dict, config: Path | None, out: Path | None, quiet: bool,
+                   trace: Path | None = None) -> int:
     """Resolve, run, print the table; return the exit status."""
     from tools import session  # imported late: keeps `canrig --help` fast
 
+    if trace is not None:
+        try:
+            trace_format(trace)
+        except ValueError as exc:
+            raise UsageError(f"--trace: {exc}") from None
     resolved = resolve(config, overrides)
     out_dir = out if out is not None else default_run_dir(resolved.run.plant, resolved.run.law)
     progress = Progress(f"{resolved.run.plant}/{resolved.run.law}", enabled=None if not quiet else False)
     try:
-        outcome = session.run(resolved, out_dir, progress=progress)
+        outcome = session.run(resolved, out_dir, progress=progress, trace_path=trace)
     finally:
         progress.close()
     if not quiet:
@@ -69,4 +81,4 @@ def run_and_report(overrides: dict, config: Path | None, out: Path | None, quiet
 def _main(args: argparse.Namespace) -> int:
     overrides = {"plant": args.plant, "law": args.law, "mode": args.mode, "bus": args.bus,
                  "duration_s": args.duration, "rate_hz": args.rate, "seed": args.seed}
-    return run_and_report(overrides, args.config, args.out, args.quiet)
+    return run_and_report(overrides, args.config, args.out, args.quiet, args.trace)
