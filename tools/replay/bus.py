@@ -14,8 +14,11 @@ counts ticks by the SYNC frames.
 - When the loop waits for an input the trace does not offer yet, the bus advances the loop's
   :class:`VirtualClock` instead of letting wall time pass: the loop's own watchdog then decides,
   as it did when the trace was recorded (e.g. a run whose rig stopped answering replays its
-  watchdog fault and shut-down frame for frame). When nothing at all is left, the trace has ended
-  and the replay stops.
+  watchdog fault and shut-down frame for frame).
+- When every recorded frame has been used and the controller still waits or sends, the trace has
+  ended. Of a trace known to be complete (its run's ``metrics.json`` says how many frames it
+  holds) that is a divergence like any other; of a trace of unknown extent (``candump`` stopped
+  early) the replay stops there, and what the controller does after the end is not compared.
 
 Only the order of frames matters, never their timestamps.
 """
@@ -89,16 +92,19 @@ class ReplayBus(can.BusABC):
     :param interrupted_at: index (into *frames*) of the first frame of the recorded shut-down of a
         run that was interrupted by Ctrl-C, if known: the replay interrupts the controller at the
         same point instead of reporting the interruption as a divergence.
+    :param complete: the trace is known to hold the whole run (frames the controller sends after
+        its end are divergences); else the replay stops where the trace ends.
     """
 
     def __init__(self, frames: list[TraceFrame], *, clock: VirtualClock, stop_at_first: bool = True,
-                 interrupted_at: int | None = None) -> None:
+                 interrupted_at: int | None = None, complete: bool = False) -> None:
         super().__init__(channel="replay")
         self.channel_info = "canrig replay"
         self.frames = frames
         self.clock = clock
         self.stop_at_first = stop_at_first
         self.interrupted_at = interrupted_at
+        self.complete = complete
         sid = sync_id()
         self._expected: list[int] = []
         self._inputs: list[int] = []
@@ -175,13 +181,19 @@ class ReplayBus(can.BusABC):
             return copy.copy(frame.msg)
         if self.interrupted_at is not None and self._frontier() == self.interrupted_at:
             self._emulate_interrupt()
-        if self._r >= len(self._inputs) and self._e >= len(self._expected):
-            self.stopped = True
-            self.ended_at_tick = self.tick
-            raise TraceEnded(STOP_TAG + f"the trace ends during tick {self.tick}")
+        if self._exhausted() and not self.complete:
+            self._end()
         self.starved_polls += 1
         self.clock.advance(max(timeout or 0.0, 1e-3))
         return None
+
+    def _exhausted(self) -> bool:
+        return self._r >= len(self._inputs) and self._e >= len(self._expected)
+
+    def _end(self) -> None:
+        self.stopped = True
+        self.ended_at_tick = self.tick
+        raise TraceEnded(STOP_TAG + f"the trace ends during tick {self.tick}")
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         return self.recv(timeout), True
@@ -195,6 +207,9 @@ class ReplayBus(can.BusABC):
         if (self.interrupted_at is not None and self._frontier() == self.interrupted_at
                 and not same_frame(self.frames[self.interrupted_at].msg, msg)):
             self._emulate_interrupt()
+        if self._exhausted() and not self.complete:
+            self.sent_after_stop += 1
+            self._end()
         is_sync = msg.arbitration_id == self._sid and not msg.is_extended_id
         if is_sync:
             new_tick = self.tick + 1

@@ -88,14 +88,20 @@ def replay_trace(trace: str | Path, config: str | Path | None = None, *,
     notes: list[str] = []
     recorded = _recorded_metrics(trace, notes)
     interrupted_at = None
+    complete = False
     if recorded is not None:
+        complete = recorded.get("trace", {}).get("frames") == len(frames)
+        if not complete:
+            notes.append(f"{trace.parent / 'metrics.json'} counts {recorded.get('trace', {}).get('frames')} frames, "
+                         f"the trace holds {len(frames)}: it is not the whole recorded run")
         if recorded.get("trace_digest") and digest_frames(f.msg for f in frames) != recorded["trace_digest"]:
             notes.append(f"the trace's digest differs from trace_digest in {trace.parent / 'metrics.json'}: "
                          "the file was changed after it was recorded")
         if recorded.get("interrupted"):
             interrupted_at = _interrupted_at(frames)
     clock = VirtualClock()
-    bus = ReplayBus(frames, clock=clock, stop_at_first=not all_divergences, interrupted_at=interrupted_at)
+    bus = ReplayBus(frames, clock=clock, stop_at_first=not all_divergences, interrupted_at=interrupted_at,
+                    complete=complete)
     app = build_app(resolved.controller)
     loop = LockstepLoop(bus, app, rate_hz=resolved.run.rate_hz, ticks=bus.trace_ticks,
                         params=resolved.controller.controller, clock=clock)
@@ -111,8 +117,8 @@ def replay_trace(trace: str | Path, config: str | Path | None = None, *,
         notes.append(f"the recorded run was interrupted (Ctrl-C) during tick {bus.tick} (metrics.json): the replay "
                      "interrupted the controller at the same frame and compared its shut-down")
     if bus.ended_at_tick is not None:
-        notes.append(f"the trace ends during tick {bus.ended_at_tick} while the controller waited for input "
-                     "(a trace cut short?): what the controller sent after that was not compared")
+        notes.append(f"the trace ends during tick {bus.ended_at_tick}, before the controller was done (a trace cut "
+                     "short?): what the controller did after its end was not compared")
     if bus.pending_inputs() and not bus.stopped:
         notes.append(f"{bus.pending_inputs()} recorded inputs were never fed: the controller stopped before them")
     faults = [f for f in result.faults if STOP_TAG not in str(f.get("detail", ""))]

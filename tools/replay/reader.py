@@ -212,7 +212,15 @@ def _python_can(path: Path, suffix: str, compressed: bool) -> Iterator[TraceFram
     if suffix == ".blf":
         if compressed:
             raise TraceError(path, None, "gzip-compressed BLF is not supported (BLF compresses itself)")
-        reader, counter, unit = can.BLFReader(str(path)), None, "frame"
+        try:
+            reader, counter, unit = can.BLFReader(str(path)), None, "frame"
+        except Exception as exc:  # noqa: BLE001 - python-can raises several types on a bad header
+            raise TraceError(path, None, f"not a BLF file: {type(exc).__name__}: {exc}") from None
+        size = path.stat().st_size
+        if reader.file_size > size:
+            reader.stop()
+            raise TraceError(path, None, f"truncated: the BLF header declares {reader.file_size} bytes, "
+                                         f"the file has {size}")
     else:
         counter = _CountingLines(_open_text(path, compressed))
         cls = {".asc": can.ASCReader, ".csv": can.CSVReader, ".trc": can.TRCReader}[suffix]
