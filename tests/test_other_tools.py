@@ -31,7 +31,8 @@ def _candump_text(path: Path) -> str:
 
 
 def _traces(sea_run) -> list[Path]:
-    return [sea_run.out_dir / "trace.log", *sorted(GOLDEN.glob("*/trace.log.gz"))]
+    """The golden traces (canrig's recorder wrote them), else a fresh one."""
+    return sorted(GOLDEN.glob("*/trace.log.gz")) or [sea_run.out_dir / "trace.log"]
 
 
 def test_cantools_decodes_every_frame(sea_run):

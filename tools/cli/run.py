@@ -10,7 +10,6 @@ from firmware_py.apps import APPS, laws_for
 from tools.cli.common import Progress, UsageError, format_metrics, nonneg_int, positive_float
 from tools.recorder import trace_format
 from tools.runconfig import BUSES, MODES, resolve
-from tools.rundir import default_run_dir
 
 __all__ = ["add_subparser", "run_and_report"]
 
@@ -53,7 +52,8 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 def run_and_report(overrides: dict, config: Path | None, out: Path | None, quiet: bool,
                    trace: Path | None = None) -> int:
     """Resolve, run, print the table; return the exit status."""
-    from tools import session  # imported late: keeps `canrig --help` fast
+    from tools import session  # imported late (matplotlib): keeps `canrig --help` and `canrig replay` fast
+    from tools.rundir import default_run_dir
 
     if trace is not None:
         try:
