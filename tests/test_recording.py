@@ -65,6 +65,7 @@ def _sigint() -> None:
 
 def test_guard_holds_sigint_until_a_checkpoint():
     with InterruptGuard() as guard:
+        guard.checkpoint()  # the run has safe points: arm
         _sigint()
         assert guard.interrupted
         with pytest.raises(KeyboardInterrupt):
@@ -82,9 +83,13 @@ def test_guard_raises_an_undelivered_interrupt_on_exit_and_a_second_one_at_once(
             _sigint()
             _sigint()  # held: the trace is being flushed
     with pytest.raises(KeyboardInterrupt):
-        with InterruptGuard():
+        with InterruptGuard() as guard:
+            guard.checkpoint()
             _sigint()
             _sigint()  # nothing reached a checkpoint: the user insists
+    with pytest.raises(KeyboardInterrupt):
+        with InterruptGuard():
+            _sigint()  # code without checkpoints: SIGINT acts at once, as without the guard
 
 
 def _interrupt_a_run(tmp_path, signals: int):

@@ -89,6 +89,10 @@ def test_cli_prints_ticks_and_frames_compared(short_run):
     code, out, err = canrig("replay", str(short_run.out_dir / "trace.log"))
     assert code == 0, err
     assert "IDENTICAL: 1000 ticks, " in out and "controller frames compared byte for byte" in out
+    code, out, _ = canrig("replay", str(short_run.out_dir / "trace.log"), "--json")
+    doc = json.loads(out)
+    assert code == 0 and doc["result"] == "identical" and doc["divergences"] == []
+    assert doc["ticks_compared"] == 1000 and doc["frames_compared"] == doc["frames_identical"] > 2000
 
 
 def test_candump_l_trace_without_direction_marks_replays_identical(short_run, tmp_path):

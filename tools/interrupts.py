@@ -10,8 +10,9 @@ down; the trace is then flushed and the run folder written with further SIGINTs 
 interrupt is raised when the guard exits if no checkpoint delivered it, so the command still ends
 with status 130.
 
-Until :meth:`~InterruptGuard.hold` is called, a second SIGINT before the first was delivered
-(nothing reached a checkpoint: a stuck run) is raised at once. Outside the main thread the guard does nothing (signals go to the main thread).
+The guard is fail-safe: until the first :meth:`~InterruptGuard.checkpoint` call (code that has no
+checkpoints) SIGINT is raised at once, as without the guard; and until :meth:`~InterruptGuard.hold`
+is called, a second SIGINT before the first was delivered (a stuck run) is raised at once. Outside the main thread the guard does nothing (signals go to the main thread).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ class InterruptGuard:
         self._previous: object = None
         self._installed = False
         self._holding = False
+        self._armed = False
 
     @property
     def interrupted(self) -> bool:
@@ -42,7 +44,7 @@ class InterruptGuard:
 
     def _handler(self, signum: int, frame: FrameType | None) -> None:
         self.received += 1
-        if self._pending and not self._delivered and not self._holding:
+        if not self._holding and not self._delivered and (self._pending or not self._armed):
             self._pending = False
             self._delivered = True
             raise KeyboardInterrupt
@@ -55,7 +57,9 @@ class InterruptGuard:
         return self
 
     def checkpoint(self) -> None:
-        """Raise :class:`KeyboardInterrupt` here if a SIGINT is waiting (once per guard)."""
+        """Raise :class:`KeyboardInterrupt` here if a SIGINT is waiting (once per guard). The first
+        call arms the guard: from then on SIGINT waits for a checkpoint."""
+        self._armed = True
         if self._pending and not self._delivered:
             self._pending = False
             self._delivered = True

@@ -243,6 +243,3 @@ class ReplayBus(can.BusABC):
             i = rest[0]
             self.divergences.append(Divergence("unproduced", self.tick, self.frames[i], self._tick_of[i], None,
                                                count=len(rest)))
-
-    def shutdown(self) -> None:
-        super().shutdown()
