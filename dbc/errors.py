@@ -11,7 +11,7 @@ class FrameError(ValueError):
     """A received frame violates the contract and was rejected.
 
     :param reason: short machine-readable tag used for rejection counters, one of
-        ``unknown_id``, ``dlc``, ``crc``, ``stale``, ``range``, ``implausible``, ``remote``,
+        ``unknown_id``, ``dlc``, ``crc``, ``stale``, ``duplicate``, ``range``, ``implausible``, ``remote``,
         ``error_frame``, ``extended_id``, ``fd``.
     :param detail: human-readable explanation.
     """

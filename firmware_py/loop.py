@@ -98,6 +98,8 @@ class ControlLoop:
     :param progress: called as ``progress(k, ticks)`` every ``progress_every`` ticks.
     :param should_abort: polled every ``progress_every`` ticks; a string return ends the run with
         that fault reason (e.g. a child process died).
+    :param checkpoint: called at safe points (between ticks, and while waiting with nothing half
+        handled); it may raise :class:`KeyboardInterrupt` to stop the run there.
     """
 
     def __init__(
@@ -115,6 +117,7 @@ class ControlLoop:
         progress: Callable[[int, int], None] | None = None,
         progress_every: int = 250,
         should_abort: Callable[[], str | None] | None = None,
+        checkpoint: Callable[[], None] | None = None,
     ) -> None:
         if boot not in BOOT_MODES:
             raise ValueError(f"boot = {boot!r}: must be one of {BOOT_MODES}")
@@ -130,6 +133,7 @@ class ControlLoop:
         self.progress = progress
         self.progress_every = max(1, progress_every)
         self.should_abort = should_abort
+        self.checkpoint = checkpoint
         self.tx = CommandFrames(app.node_ids)
         self.rx = FeedbackFrames(app.node_ids)
         self.supervisor = Supervisor(app.node_ids)
@@ -141,10 +145,15 @@ class ControlLoop:
         self._last_counter = 0
         self._tick: int | None = None
         self._held = 0
+        self._consumed = False  # this tick's feedback went into the application already
         self._last_torques: list[float] = [0.0] * len(app.node_ids)
 
     # -- bus primitives ---------------------------------------------------------------------
     def _send(self, msg: can.Message) -> None:
+        # take in what has already arrived first: the sink then sees frames in bus order
+        recv, dispatch = self.bus.recv, self._dispatch
+        while (pending := recv(0.0)) is not None:
+            dispatch(pending)
         self.bus.send(msg)
         self.result.frames_sent[self._names[msg.arbitration_id]] += 1
         if self.sink is not None:
@@ -167,6 +176,9 @@ class ControlLoop:
         if kind == "encoders" or kind == "joint_position":
             if self._tick is None or (rx.counter is not None and rx.counter != self._expect_counter):
                 res.frames_rejected["stale"] += 1
+                return
+            if rx.node in self._feedback or self._consumed:
+                res.frames_rejected["duplicate"] += 1
                 return
             self._feedback[rx.node] = values
         elif kind == "status":
@@ -240,6 +252,7 @@ class ControlLoop:
         self._tick = k
         self._expect_counter = counter
         self._feedback.clear()
+        self._consumed = False
         self._send(self.tx.sync(counter))
         self._last_counter = counter
 
@@ -261,6 +274,7 @@ class ControlLoop:
             raise DriveFault(sup.faults[-1]["detail"])
         counter = self._last_counter
         reason = "missing"
+        self._consumed = True
         if have_feedback:
             try:
                 torques, row = self.app.tick(k, k * self.period_s, self._feedback)
@@ -294,6 +308,8 @@ class ControlLoop:
         return False
 
     def _report_progress(self, k: int) -> None:
+        if self.checkpoint is not None:
+            self.checkpoint()
         if (k + 1) % self.progress_every:
             return
         if self.progress is not None:
@@ -320,8 +336,9 @@ class ControlLoop:
                 self._tick = None
                 self._pump(lambda: all(sup.drive_state[n] not in active for n in targets),
                            "statusword after shut-down")
-        except (WatchdogTimeout, can.CanError, OSError) as exc:
-            sup.faults.append({"reason": "shutdown_unconfirmed", "tick": None, "node": None, "detail": str(exc)})
+        except Exception as exc:  # noqa: BLE001 - a dead transport raises whatever it raises
+            sup.faults.append({"reason": "shutdown_unconfirmed", "tick": None, "node": None,
+                               "detail": f"{type(exc).__name__}: {exc}"})
         sup.phase = Phase.SAFE_STOP if sup.faulted else Phase.STOPPED
 
     def _run_ticks(self) -> None:  # pragma: no cover - abstract

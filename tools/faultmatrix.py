@@ -49,7 +49,7 @@ def _rejected(reason: str) -> Callable[[Metrics], int]:
 CASES: tuple[Case, ...] = (
     Case("drop=0.01@ENCODERS_1", "tolerated", lambda m: m["missing_feedback"], "controller: missing feedback (held)"),
     Case("corrupt=0.01@ENCODERS_1", "tolerated", _rejected("crc"), "controller: CRC rejections (held)"),
-    Case("duplicate=0.01@ENCODERS_1", "tolerated", _rejected("stale"), "controller: stale rejections"),
+    Case("duplicate=0.01@ENCODERS_1", "tolerated", _rejected("duplicate"), "controller: duplicate rejections"),
     Case("reorder=0.01@ENCODERS_1", "tolerated", _rejected("stale"), "controller: stale rejections (held)"),
     Case("delay=0.01:2@ENCODERS_1", "tolerated", _rejected("stale"), "controller: stale rejections (held)"),
     Case("spike=1.0:100000", "tolerated", _rejected("implausible"), "controller: implausible rejections (held)"),

@@ -12,6 +12,11 @@ run (a child process), or an external python-can bus. The trace is what the cont
 interface sees (:class:`tools.recorder.TraceRecorder` fed by the loop). Every child process is
 stopped by its PID when the run ends, however it ends; Ctrl-C still shuts the drives down and
 writes the complete run folder.
+
+Ctrl-C (:class:`~tools.interrupts.InterruptGuard`) takes effect at a safe point — the loop's
+checkpoint, after every queued frame was handled and recorded — never in the middle of a frame;
+the loop shuts the drives down, the trace is flushed and the run folder written, and the outcome
+says ``interrupted`` (exit status 130).
 """
 
 from __future__ import annotations
@@ -31,7 +36,8 @@ from rig_sim.node import RigNode
 from rig_sim.service import RigService
 from tools.buses import BusSpec
 from tools.procs import Children, python_module
-from tools.recorder import TraceRecorder
+from tools.interrupts import InterruptGuard
+from tools.recorder import TraceRecorder, reconcile
 from tools.rundir import build_metrics, write_run_folder
 from tools.runconfig import Resolved, write_config
 
@@ -120,12 +126,31 @@ def _start_rig_process(resolved: Resolved, children: Children, spec: BusSpec, ou
     return rig_dir / "rig-metrics.json"
 
 
-def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] | None = None) -> RunOutcome:
+def _trace_name(trace_file: Path, out_dir: Path) -> str:
+    """``trace.file`` of metrics.json: relative to the run folder if inside it, else absolute."""
+    try:
+        return trace_file.resolve().relative_to(out_dir.resolve()).as_posix()
+    except ValueError:
+        return str(trace_file.resolve())
+
+
+def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] | None = None,
+        trace_path: Path | None = None) -> RunOutcome:
     """Run *resolved* and write the run folder *out_dir*.
 
+    :param trace_path: the trace file, its format chosen by suffix (default ``out_dir/trace.log``).
+    :raises ValueError: if *trace_path* has no trace format's suffix.
     :raises OSError: if a bus cannot be opened or a child process cannot start (nothing is left
         running).
     """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    trace_file = Path(trace_path) if trace_path is not None else out_dir / "trace.log"
+    with InterruptGuard() as guard:
+        return _run(resolved, out_dir, progress, trace_file, guard)
+
+
+def _run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] | None, trace_file: Path,
+         guard: InterruptGuard) -> RunOutcome:
     run_p = resolved.run
     out_dir.mkdir(parents=True, exist_ok=True)
     write_config(resolved.doc, out_dir / "config.toml")
@@ -147,18 +172,24 @@ def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] 
                                                  period_s=run_p.period_s)
             buses[-1] = ctrl_bus
         app = build_app(resolved.controller)
-        recorder = TraceRecorder(None, out_dir / "trace.log", deferred=realtime,
+        recorder = TraceRecorder(None, trace_file, deferred=realtime,
                                  sim_period_s=None if realtime else run_p.period_s)
         idle = None
         if run_p.rig == "inproc":
             inproc = _InprocRig(resolved, spec, threaded=realtime)
             if not realtime:
-                idle = inproc.pump
+                pump = inproc.pump
+
+                def idle() -> int | None:
+                    handled = pump()
+                    guard.checkpoint()
+                    return handled
         elif run_p.rig == "process":
             rig_metrics_file = _start_rig_process(resolved, children, spec, out_dir)
         common: dict[str, Any] = dict(
             rate_hz=run_p.rate_hz, ticks=run_p.ticks, params=resolved.controller.controller,
             boot="reset" if run_p.rig == "none" else "wait", sink=recorder, idle=idle, progress=progress,
+            checkpoint=guard.checkpoint,
             should_abort=children.dead if children.started else None,
         )
         loop: ControlLoop
@@ -167,7 +198,9 @@ def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] 
         else:
             loop = LockstepLoop(ctrl_bus, app, **common)
         result = loop.run()
+        guard.hold()
     finally:
+        guard.hold()
         if inproc is not None:
             inproc.stop()
         for bus in buses:
@@ -176,7 +209,10 @@ def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] 
             recorder.close()
         children.stop_all()
     rig_metrics = inproc.metrics() if inproc is not None else _read_json(rig_metrics_file)
-    trace = {"file": recorder.path.name, "frames": recorder.frames, "per_message": dict(sorted(recorder.counts.items()))}
+    per_message = dict(sorted(recorder.counts.items()))
+    trace = {"file": _trace_name(recorder.path, out_dir), "format": recorder.format, "frames": recorder.frames,
+             "per_message": per_message,
+             "reconciliation": reconcile(result.frames_sent, (rig_metrics or {}).get("frames_sent", {}), per_message)}
     metrics = build_metrics(resolved, result, trace_digest=recorder.trace_digest, trace=trace,
                             rig=rig_metrics, joints=app.joints)
     if children.exit_codes:

@@ -11,12 +11,12 @@ import sys
 
 from dbc.configfile import ConfigError
 from dbc.errors import ContractError
-from tools.cli import bench, demo, rig, run
+from tools.cli import bench, demo, replay, rig, run
 from tools.cli.common import UsageError
 
 __all__ = ["main", "build_parser"]
 
-SUBCOMMANDS = (run, rig, demo, bench)
+SUBCOMMANDS = (run, rig, demo, replay, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:
