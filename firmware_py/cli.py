@@ -2,7 +2,7 @@
 
 Whatever answers on the bus (the rig process, a real drive) gets SYNC, the enable sequence and
 torque commands, exactly as in ``canrig run``. Exit 0 on success, 1 when the run faulted, 2 on
-bad arguments or configuration. ``--out DIR`` writes ``samples.csv`` and ``controller.json``.
+bad arguments or configuration or when a pre-flight check refused to start (``--force`` overrides). ``--out DIR`` writes ``samples.csv`` and ``controller.json``.
 """
 
 from __future__ import annotations
@@ -30,6 +30,8 @@ def build_parser(prog: str = "python -m firmware_py") -> argparse.ArgumentParser
     p.add_argument("--law", help="control law (default: run.law, else the plant's first)")
     p.add_argument("--rate", type=float, metavar="HZ", help="control and SYNC rate (default 1000)")
     p.add_argument("--duration", type=float, metavar="S", help="experiment length (default 5)")
+    p.add_argument("--force", action="store_true", default=None,
+                   help="start even if a pre-flight check (the a-priori torque bound) refuses")
     p.add_argument("--out", type=Path, metavar="DIR", help="write samples.csv and controller.json here")
     can_cli.add_bus_arguments(p)
     return p
@@ -41,7 +43,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m firmware_py") -> 
         doc, source = read_toml(args.config) if args.config else ({}, None)
         run = doc.setdefault("run", {})
         for key, value in (("plant", args.plant), ("law", args.law), ("rate_hz", args.rate),
-                           ("duration_s", args.duration)):
+                           ("duration_s", args.duration), ("force", args.force)):
             if value is not None:
                 run[key] = value
         setup = controller_setup_from_doc(doc, file=args.config, source=source)
@@ -63,6 +65,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m firmware_py") -> 
     finally:
         bus.shutdown()
     summary = {"ticks": result.ticks, "faults": result.faults, "interrupted": result.interrupted,
+               "refused": result.refused, "controller": app.diagnostics(),
                "frames": {"sent": dict(result.frames_sent), "received": dict(result.frames_received),
                           "rejected": dict(result.frames_rejected)}}
     if args.out is not None:
@@ -75,4 +78,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m firmware_py") -> 
     print(f"ticks {result.ticks}, faults {len(result.faults)}")
     for f in result.faults:
         print(f"fault: {f['reason']} at tick {f.get('tick')}: {f.get('detail', '')}", file=sys.stderr)
+    if result.refused is not None:
+        print(f"{prog}: error: refused to start: {result.refused}", file=sys.stderr)
+        return 2
     return 130 if result.interrupted else (1 if result.faulted else 0)

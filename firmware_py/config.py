@@ -1,7 +1,7 @@
 """The controller's configuration: ``[controller]``, ``[controller.<plant>]`` and the law's tables.
 
-The controller also reads ``run.plant``, ``run.law`` and ``run.rate_hz``; every other table
-belongs to someone else.
+The controller also reads ``run.plant``, ``run.law``, ``run.rate_hz`` and ``run.force`` (start even
+if a pre-flight check refuses); every other table belongs to someone else.
 """
 
 from __future__ import annotations
@@ -40,6 +40,8 @@ class ControllerSetup:
     controller: ControllerParams
     task: Any
     tables: dict[str, Any]
+    #: Start even if :meth:`App.preflight` refuses (``run.force``).
+    force: bool = False
 
     @property
     def period_s(self) -> float:
@@ -82,6 +84,10 @@ def controller_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = 
     if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
         raise ConfigError(f"run.rate_hz = {rate!r}: must be a number > 0",
                           file=file, line=locate(source, "run", "rate_hz"), key="run.rate_hz")
+    force = run.get("force", False)
+    if not isinstance(force, bool):
+        raise ConfigError(f"run.force = {force!r}: must be true or false",
+                          file=file, line=locate(source, "run", "force"), key="run.force")
     table = dict(doc.get("controller", {}))
     known = _known_tables()
     subs = {name: table.pop(name) for name in list(table) if isinstance(table[name], dict)}
@@ -94,10 +100,13 @@ def controller_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = 
     task = bind(task_cls, subs.get(plant, {}), name=f"controller.{plant}", file=file, source=source)
     tables = {name: bind(cls, subs.get(name, {}), name=f"controller.{name}", file=file, source=source)
               for name, cls in laws[law].items()}
-    return ControllerSetup(plant=plant, law=law, rate_hz=float(rate), controller=params, task=task, tables=tables)
+    return ControllerSetup(plant=plant, law=law, rate_hz=float(rate), controller=params, task=task, tables=tables,
+                           force=force)
 
 
 def build_app(setup: ControllerSetup) -> App:
     """Instantiate the application for *setup*."""
     app_cls = APPS[setup.plant][0]
-    return app_cls(setup.law, setup.task, setup.tables, setup.period_s)
+    app = app_cls(setup.law, setup.task, setup.tables, setup.period_s)
+    app.forced = setup.force
+    return app

@@ -11,7 +11,14 @@ Per joint, with ``error = reference - position`` (the SEA's reference is the set
 - ``peak_demand_nm`` / ``peak_torque_nm``: largest |torque| the law asked for / that was commanded;
   ``limit_hit``: the demand exceeded ``torque_limit_nm`` at least once;
 - ``rms_error_rad``, ``rms_error_after_2s_rad``, ``max_error_after_2s_rad`` (``null`` if the run
-  is not longer than 2 s).
+  is not longer than 2 s);
+- ``torque_bound_nm``: the a-priori bound the firmware checked before enabling (``null``: none).
+
+A *tracking* joint (the arm's: its reference moves forever, ``JointSpec.motion_end_s is None``) has
+no set point and never comes to rest, so ``target_rad``, ``motion_end_s`` and ``residual_pp_rad``
+are ``null``; ``settling_time_s`` is the last entry of the tracking error into the 0.5 deg band
+for good, and ``overshoot_rad`` is the largest error of the opposite sign to the initial error
+(how far the joint went past the moving reference after catching up with it).
 """
 
 from __future__ import annotations
@@ -37,6 +44,7 @@ def joint_metrics(columns: Sequence[str], rows: Sequence[tuple], joint: Any) -> 
     out: dict[str, Any] = {
         "name": joint.name, "node": joint.node, "target_rad": joint.target_rad,
         "motion_end_s": joint.motion_end_s, "torque_limit_nm": joint.torque_limit_nm,
+        "torque_bound_nm": getattr(joint, "torque_bound_nm", None),
     }
     if not rows:
         out.update({k: None for k in (
@@ -62,11 +70,15 @@ def joint_metrics(columns: Sequence[str], rows: Sequence[tuple], joint: Any) -> 
     else:
         settling = float(t[np.nonzero(outside)[0][-1] + 1])
 
-    direction = math.copysign(1.0, joint.target_rad - pos[0]) if joint.target_rad != pos[0] else 1.0
-    overshoot = max(0.0, float(np.max(direction * (pos - joint.target_rad))))
-
-    after_motion = t >= joint.motion_end_s
-    residual = float(np.ptp(pos[after_motion])) if after_motion.any() else None
+    if joint.motion_end_s is None:  # tracking: measured against the moving reference
+        direction = math.copysign(1.0, err[0]) if err[0] != 0.0 else 1.0
+        overshoot = max(0.0, float(np.max(-direction * err)))
+        residual = None
+    else:
+        direction = math.copysign(1.0, joint.target_rad - pos[0]) if joint.target_rad != pos[0] else 1.0
+        overshoot = max(0.0, float(np.max(direction * (pos - joint.target_rad))))
+        after_motion = t >= joint.motion_end_s
+        residual = float(np.ptp(pos[after_motion])) if after_motion.any() else None
     tail = t >= t[-1] - 0.5 + 1e-12
     after2 = t >= 2.0
     out.update({

@@ -40,6 +40,8 @@ class RunParams:
     rate_hz: float = 1000.0
     #: Seed of the rig's RNG (noise, parameter spread).
     seed: int = 0
+    #: Start even if the controller's pre-flight check refuses (``canrig run --force``).
+    force: bool = False
 
     def __post_init__(self) -> None:
         require(self.plant in APPS, "plant", self.plant, f"must be one of {', '.join(sorted(APPS))}")

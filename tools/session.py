@@ -37,9 +37,11 @@ class RunOutcome:
 
     @property
     def exit_code(self) -> int:
-        """0 success, 1 faulted, 130 interrupted."""
+        """0 success, 1 faulted, 2 refused to start (a pre-flight check), 130 interrupted."""
         if self.result.interrupted:
             return 130
+        if self.result.refused is not None:
+            return 2
         return 1 if self.result.faulted else 0
 
 
@@ -75,6 +77,7 @@ def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] 
         trace = {"file": recorder.path.name, "frames": recorder.frames, "per_message": dict(sorted(recorder.counts.items()))}
         metrics = build_metrics(resolved, result, trace_digest=recorder.trace_digest, trace=trace,
                                 rig=rig.metrics(), joints=app.joints)
+        metrics["controller"] = app.diagnostics()
         write_run_folder(out_dir, resolved, result, metrics, app.joints)
         return RunOutcome(out_dir=out_dir, metrics=metrics, result=result)
     finally:

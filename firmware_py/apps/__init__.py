@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from firmware_py.apps.arm2 import ARM2_LAWS, Arm2App, Arm2Task
 from firmware_py.apps.base import App, JointSpec
 from firmware_py.apps.sea import SEA_LAWS, SeaApp, SeaTask
 
@@ -10,6 +11,7 @@ __all__ = ["App", "JointSpec", "APPS", "laws_for"]
 #: plant -> (application class, ``[controller.<plant>]`` dataclass, law -> tables)
 APPS: dict[str, tuple[type, type, dict[str, dict[str, type]]]] = {
     "sea": (SeaApp, SeaTask, SEA_LAWS),
+    "arm2": (Arm2App, Arm2Task, ARM2_LAWS),
 }
 
 

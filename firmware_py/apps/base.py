@@ -12,18 +12,33 @@ __all__ = ["JointSpec", "App"]
 
 @dataclass(frozen=True)
 class JointSpec:
-    """One controlled joint, as the metrics see it (column names of :attr:`App.columns`)."""
+    """One controlled joint, as the metrics see it (column names of :attr:`App.columns`).
+
+    A *set-point* joint (the SEA link) has a ``target_rad`` and a ``motion_end_s`` after which
+    its reference is at rest. A *tracking* joint (the arm's, whose reference moves forever) has
+    both ``None``: there is no target to overshoot and no rest to vibrate about, so the metrics
+    measure it against the moving reference (see :mod:`tools.metrics`).
+    """
 
     name: str
     node: int
-    target_rad: float
+    #: Set point (rad); ``None`` for a tracking joint.
+    target_rad: float | None
     #: Time after which the reference is at rest; the residual-vibration window starts here (s).
-    motion_end_s: float
+    #: ``None``: the reference never comes to rest.
+    motion_end_s: float | None
     position_col: str
     reference_col: str
     demand_col: str
     command_col: str
     torque_limit_nm: float
+    #: A-priori bound on |demand| the firmware checked before enabling (Nm); ``None``: no bound.
+    torque_bound_nm: float | None = None
+
+    @property
+    def tracking(self) -> bool:
+        """The reference moves forever (no set point, no motion end)."""
+        return self.motion_end_s is None
 
 
 class App(ABC):
@@ -53,6 +68,14 @@ class App(ABC):
         :returns: the limited torque per node (Nm, in :attr:`node_ids` order) and the log row.
         """
 
+    #: Start even if :meth:`preflight` finds a reason to refuse (``run.force``); the finding is
+    #: still reported in :meth:`diagnostics`.
+    forced: bool = False
+
     def preflight(self) -> None:
         """Checks before the drives are enabled; raise :class:`~firmware_py.errors.StartupRefused`
-        to refuse. Default: nothing to check."""
+        to refuse (unless :attr:`forced`). Default: nothing to check."""
+
+    def diagnostics(self) -> dict[str, object]:
+        """Counters and findings of the application for ``metrics.json`` (``controller``)."""
+        return {}

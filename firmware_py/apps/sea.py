@@ -3,6 +3,18 @@
 Paper A's experiment (Yin et al. 2018, section 4): bring the link from rest at 0 to
 ``q_d = 0.6 rad`` without residual vibration. The motor target is the static equilibrium
 ``theta_f = q_d + G sin(q_d) / K`` of the controller's model (0.780 rad with the paper's values).
+
+The laws of paper A's comparison, by name (:data:`SEA_LAWS`):
+
+- ``rise-fir``: the eq. 37 base trajectory through the FIR-DF (eqs. 6-18), tracked by RISE
+  (eqs. 19-20): the paper's proposed "plan + control";
+- ``rise-zvdd``: the base trajectory through the textbook undamped ZVDD shaper (paper's "IS");
+- ``rise``: the bare base trajectory, no shaping, tracked by RISE (our addition: the unshaped
+  reference point of the robustness sweep);
+- ``sgc``, ``ogc``, ``esc``: the PD-type set-point regulators of eqs. 38-40.
+
+Every law has one interface, ``update(theta_d, theta_d', theta, theta', q) -> tau``; the
+regulators ignore the reference (the logged ``theta_d`` is their set point theta_p).
 """
 
 from __future__ import annotations
@@ -15,11 +27,14 @@ from firmware_py.apps.base import App, JointSpec
 from firmware_py.estimate import BackwardDifference
 from firmware_py.feedback import UnwrappedAngle
 from firmware_py.limit import TorqueLimiter
-from firmware_py.plan.fir import FirParams, FirPlanner, fir_coefficients
-from firmware_py.plan.trajectory import BangBangTrajectory, BaseTrajectoryParams
+from firmware_py.laws.regulators import EscGains, EscLaw, OgcGains, OgcLaw, SgcGains, SgcLaw
 from firmware_py.laws.rise import RiseGains, RiseLaw
+from firmware_py.plan.fir import FirParams, FirPlanner, fir_coefficients
+from firmware_py.plan.shaper import ConstantReference, Impulses, ImpulseShaper
+from firmware_py.plan.trajectory import BangBangTrajectory, BaseTrajectoryParams
+from firmware_py.plan.zvdd import ZvddParams, zvdd_impulses
 
-__all__ = ["SeaTask", "SeaApp", "SEA_LAWS"]
+__all__ = ["SeaTask", "SeaApp", "SEA_LAWS", "SET_POINT_WINDOW_S"]
 
 #: Torque range of TORQUE_COMMAND_n in the DBC (Nm).
 _DBC_TORQUE_MAX = 327.67
@@ -57,27 +72,45 @@ class SeaTask:
         return self.target_rad + self.gravity_nm * math.sin(self.target_rad) / self.stiffness_nm_per_rad
 
 
-#: law name -> the ``[controller.<table>]`` tables it reads, with their dataclasses.
+#: law name -> the ``[controller.<table>]`` tables it reads, with their dataclasses. The first law
+#: is the plant's default.
 SEA_LAWS: dict[str, dict[str, type]] = {
     "rise-fir": {"trajectory": BaseTrajectoryParams, "fir": FirParams, "rise": RiseGains},
+    "rise-zvdd": {"trajectory": BaseTrajectoryParams, "zvdd": ZvddParams, "rise": RiseGains},
+    "rise": {"trajectory": BaseTrajectoryParams, "rise": RiseGains},
+    "sgc": {"sgc": SgcGains},
+    "ogc": {"ogc": OgcGains},
+    "esc": {"esc": EscGains},
 }
+
+#: The set-point regulators plan no motion, so their residual-vibration window starts where paper
+#: A's shaped motion ends (2 t1 + Tp = 1.6 s), the instant its Fig. 8 compares the controllers at.
+SET_POINT_WINDOW_S = 1.6
+
+_REGULATORS = {"sgc": SgcLaw, "ogc": OgcLaw, "esc": EscLaw}
+
+_BASE_COLUMNS = (
+    "t_s", "q_target_rad", "q_rad", "q_dot_rad_s", "theta_d_rad", "theta_d_dot_rad_s",
+    "theta_rad", "theta_dot_rad_s",
+)
 
 
 class SeaApp(App):
-    """SEA position control with a shaped motor trajectory and a tracking law.
+    """SEA position control: a planner (shaped trajectory or set point) and a law.
 
     :param law_name: a key of :data:`SEA_LAWS`.
     :param task: target and model.
     :param tables: the law's parameter tables (see :data:`SEA_LAWS`).
     :param period_s: control period T (s).
+
+    ``samples.csv`` columns: ``t_s, q_target_rad, q_rad, q_dot_rad_s, theta_d_rad,
+    theta_d_dot_rad_s, theta_rad, theta_dot_rad_s``, then the law's terms (RISE: ``e1_rad,
+    e2_rad_s``; SGC/OGC: ``e_rad, gravity_nm``; ESC: ``q_bar_rad, newton_iterations``), then
+    ``tau_demand_nm, tau_cmd_nm``.
     """
 
     node_ids = (1,)
     feedback_role = "encoders"
-    columns = (
-        "t_s", "q_target_rad", "q_rad", "q_dot_rad_s", "theta_d_rad", "theta_d_dot_rad_s",
-        "theta_rad", "theta_dot_rad_s", "e1_rad", "e2_rad_s", "tau_demand_nm", "tau_cmd_nm",
-    )
 
     def __init__(self, law_name: str, task: SeaTask, tables: dict[str, object], period_s: float) -> None:
         if law_name not in SEA_LAWS:
@@ -85,21 +118,40 @@ class SeaApp(App):
         self.law_name = law_name
         self.task = task
         self.period_s = period_s
-        self._traj: BaseTrajectoryParams = tables["trajectory"]  # type: ignore[assignment]
-        self._fir: FirParams = tables["fir"]  # type: ignore[assignment]
-        self._coeffs = fir_coefficients(self._fir)
-        self.law = RiseLaw(tables["rise"], task.stiffness_nm_per_rad, period_s)  # type: ignore[arg-type]
+        k, g = task.stiffness_nm_per_rad, task.gravity_nm
+        self._traj: BaseTrajectoryParams | None = tables.get("trajectory")  # type: ignore[assignment]
+        self._impulses: Impulses | None = None
+        self._fir: FirParams | None = tables.get("fir")  # type: ignore[assignment]
+        if law_name in _REGULATORS:
+            gains = tables[law_name]
+            self.law = _REGULATORS[law_name](gains, k, g, task.target_rad)
+            motion_end = SET_POINT_WINDOW_S
+        else:
+            self.law = RiseLaw(tables["rise"], k, period_s)  # type: ignore[arg-type]
+            if self._fir is not None:
+                self._coeffs = fir_coefficients(self._fir)
+                self._impulses = tuple((c, n * self._fir.spacing_s) for n, c in enumerate(self._coeffs))
+            elif "zvdd" in tables:
+                self._impulses = zvdd_impulses(tables["zvdd"])  # type: ignore[arg-type]
+            else:
+                self._impulses = ((1.0, 0.0),)
+            motion_end = 2.0 * self._traj.accel_time_s + max(t for _a, t in self._impulses)  # type: ignore[union-attr]
+        self.columns = _BASE_COLUMNS + tuple(self.law.log_columns) + ("tau_demand_nm", "tau_cmd_nm")
         self.limiter = TorqueLimiter(task.torque_limit_nm)
         self.limiters = (self.limiter,)
         self.motor = UnwrappedAngle(task.motor_counts_per_rev, 1 << 32, signed_raw=True)
         self.link = UnwrappedAngle(task.link_counts_per_rev, task.link_counts_per_rev, signed_raw=False)
         self.estimator = BackwardDifference(2, period_s)
-        motion_end = 2.0 * self._traj.accel_time_s + self._fir.tp_s
         self.joints = (JointSpec(
             name="link", node=1, target_rad=task.target_rad, motion_end_s=motion_end,
             position_col="q_rad", reference_col="q_target_rad", demand_col="tau_demand_nm",
             command_col="tau_cmd_nm", torque_limit_nm=task.torque_limit_nm),)
         self.reset()
+
+    @property
+    def impulses(self) -> Impulses | None:
+        """The shaper's impulse train (``None`` for a set-point regulator)."""
+        return self._impulses
 
     def reset(self) -> None:
         self.law.reset()
@@ -107,11 +159,25 @@ class SeaApp(App):
         self.motor.reset()
         self.link.reset()
         self.estimator.reset()
-        self.planner: FirPlanner | None = None
+        self.ticks_done = 0
+        self.planner: ImpulseShaper | ConstantReference | None = None
 
-    def _make_planner(self, theta0: float) -> FirPlanner:
-        base = BangBangTrajectory(theta0, self.task.motor_target_rad, self._traj.accel_time_s)
-        return FirPlanner(base, self._coeffs, self._fir.spacing_s, base.duration_s)
+    def _make_planner(self, theta0: float) -> ImpulseShaper | ConstantReference:
+        if self._impulses is None:
+            return ConstantReference(self.law.theta_p)  # type: ignore[union-attr]
+        base = BangBangTrajectory(theta0, self.task.motor_target_rad, self._traj.accel_time_s)  # type: ignore[union-attr]
+        if self._fir is not None:
+            return FirPlanner(base, self._coeffs, self._fir.spacing_s, base.duration_s)
+        return ImpulseShaper(base, self._impulses, base.duration_s)
+
+    def diagnostics(self) -> dict[str, object]:
+        """ESC's Newton-Raphson counters (empty for the other laws)."""
+        law = self.law
+        if isinstance(law, EscLaw):
+            return {"esc_newton": {"ticks": self.ticks_done, "total_iterations": law.total_iterations,
+                                   "max_iterations": law.max_iterations_seen, "non_converged": law.non_converged,
+                                   "tolerance_rad": law.gains.tolerance_rad, "cap": law.gains.max_iterations}}
+        return {}
 
     def tick(self, k: int, t_s: float, feedback: dict[int, tuple]) -> tuple[list[float], tuple]:
         motor_raw, load_raw = feedback[1][0], feedback[1][1]
@@ -123,6 +189,7 @@ class SeaApp(App):
         theta_d, theta_d_dot, _ = self.planner(t_s)
         demand = self.law.update(theta_d, theta_d_dot, theta, theta_dot, q)
         cmd = self.limiter(demand)
+        self.ticks_done = k + 1
         row = (t_s, self.task.target_rad, q, q_dot, theta_d, theta_d_dot, theta, theta_dot,
-               self.law.e1, self.law.e2, demand, cmd)
+               *self.law.log_row(), demand, cmd)
         return [cmd], row

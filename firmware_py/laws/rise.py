@@ -54,6 +54,9 @@ class RiseLaw:
     :attr:`tau1`, :attr:`spring_nm`.
     """
 
+    #: Names of :meth:`log_row`'s values (columns of ``samples.csv``).
+    log_columns: tuple[str, ...] = ("e1_rad", "e2_rad_s")
+
     def __init__(self, gains: RiseGains, stiffness_nm_per_rad: float, period_s: float) -> None:
         self.gains = gains
         self.k = stiffness_nm_per_rad
@@ -66,6 +69,10 @@ class RiseLaw:
         self._e2_0: float | None = None
         self.integral = 0.0
         self.e1 = self.e2 = self.tau1 = self.spring_nm = 0.0
+
+    def log_row(self) -> tuple[float, ...]:
+        """Values of :attr:`log_columns` after the last update."""
+        return (self.e1, self.e2)
 
     def update(self, theta_d: float, theta_d_dot: float, theta: float, theta_dot: float, q: float) -> float:
         """Motor torque demand (Nm) for this tick.

@@ -16,7 +16,8 @@ response ``W(phi)`` (``phi = omega T``) that is 1 up to ``phi_B`` and 0 beyond `
 coefficients of eq. 18 sum to 1.0607 for the paper's N = 8, Tp = 1 s, omega_B = 2, omega_C = 8.5
 rad/s. With ``normalise = true`` (default) they are divided by their sum; after that
 ``|W| < 5 %`` from about 8.8 to 41.4 rad/s (the paper's "9-42 rad/s"). The shaped motion ends at
-``2 t1 + Tp = 1.6 s``. Derivatives are exact: sums of the base trajectory's exact derivatives.
+``2 t1 + Tp = 1.6 s``. The planner is an :class:`~firmware_py.plan.shaper.ImpulseShaper` with
+impulses ``(c_n, n T)``, the same implementation as the ZVDD shaper.
 """
 
 from __future__ import annotations
@@ -26,8 +27,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from dbc.configfile import require
+from firmware_py.plan.shaper import Impulses, ImpulseShaper
 
-__all__ = ["FirParams", "fir_coefficients", "amplitude_response", "FirPlanner"]
+__all__ = ["FirParams", "fir_coefficients", "fir_impulses", "amplitude_response", "FirPlanner"]
 
 
 @dataclass(frozen=True)
@@ -83,30 +85,22 @@ def amplitude_response(coeffs: tuple[float, ...], omega_rad_s: float, spacing_s:
     return sum(c * math.cos((n - half) * phi) for n, c in enumerate(coeffs))
 
 
-class FirPlanner:
-    """``theta_d(t) = sum c_n g(t - n T)`` with exact derivatives.
+def fir_impulses(p: FirParams, normalise: bool | None = None) -> Impulses:
+    """The FIR-DF as an impulse train ``((c_n, n T), ...)`` (eq. 7)."""
+    return tuple((c, n * p.spacing_s) for n, c in enumerate(fir_coefficients(p, normalise)))
+
+
+class FirPlanner(ImpulseShaper):
+    """``theta_d(t) = sum c_n g(t - n T)`` with exact derivatives (an impulse shaper).
 
     :param base: the base trajectory, ``g(t) -> (pos, vel, acc)``.
     :param coeffs: impulse amplitudes ``c_0..c_N``.
     :param spacing_s: impulse spacing T (s).
+    :param base_duration_s: when the base trajectory comes to rest (s).
     """
 
     def __init__(self, base: Callable[[float], tuple[float, float, float]],
                  coeffs: tuple[float, ...], spacing_s: float, base_duration_s: float) -> None:
-        self.base = base
-        self.coeffs = coeffs
+        super().__init__(base, [(c, n * spacing_s) for n, c in enumerate(coeffs)], base_duration_s)
+        self.coeffs = tuple(coeffs)
         self.spacing_s = spacing_s
-        self._delays = tuple(n * spacing_s for n in range(len(coeffs)))
-        #: Time after which the shaped trajectory is at rest (s).
-        self.end_s = base_duration_s + self._delays[-1]
-
-    def __call__(self, t: float) -> tuple[float, float, float]:
-        """``(theta_d, theta_d', theta_d'')`` at time *t* (s)."""
-        pos = vel = acc = 0.0
-        base = self.base
-        for c, d in zip(self.coeffs, self._delays):
-            p, v, a = base(t - d)
-            pos += c * p
-            vel += c * v
-            acc += c * a
-        return pos, vel, acc

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from rig_sim.plants.arm2 import Arm2Params, Arm2Plant
 from rig_sim.plants.sea import SeaParams, SeaPlant
 
 __all__ = ["PLANTS", "make_plant", "params_class"]
@@ -11,6 +12,7 @@ __all__ = ["PLANTS", "make_plant", "params_class"]
 #: name -> (plant class, parameter dataclass)
 PLANTS: dict[str, tuple[type, type]] = {
     "sea": (SeaPlant, SeaParams),
+    "arm2": (Arm2Plant, Arm2Params),
 }
 
 

@@ -80,14 +80,14 @@ def format_metrics(m: dict[str, Any]) -> str:
     ]
     rows = [
         ("joint", "settle s", "overshoot deg", "residual pp deg", "ss error deg", "rms err deg",
-         "max err >2s deg", "peak demand Nm", "peak torque Nm", "limit Nm", "limit hit"),
+         "max err >2s deg", "peak demand Nm", "peak torque Nm", "limit Nm", "bound Nm", "limit hit"),
     ]
     for j in m["joints"]:
         rows.append((
             j["name"], _num(j["settling_time_s"]), _deg(j["overshoot_rad"]), _deg(j["residual_pp_rad"]),
             _deg(j["steady_state_error_rad"]), _deg(j["rms_error_rad"]), _deg(j["max_error_after_2s_rad"]),
             _num(j["peak_demand_nm"], ".2f"), _num(j["peak_torque_nm"], ".2f"), _num(j["torque_limit_nm"], ".1f"),
-            "yes" if j["limit_hit"] else "no",
+            _num(j.get("torque_bound_nm"), ".1f"), "yes" if j["limit_hit"] else "no",
         ))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for r in rows:

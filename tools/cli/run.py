@@ -21,8 +21,13 @@ config.toml (the complete effective configuration), samples.csv and plot.png int
 Flags override the values of --config, so `canrig run --config runs/X/config.toml` repeats run X
 exactly and `canrig run --config runs/X/config.toml --duration 1` shortens it.
 
-Exit status: 0 success, 1 the run faulted, 2 bad arguments or configuration, 130 interrupted
-(the run folder is still written).
+Before the drives are enabled the controller runs its pre-flight checks: for the two-link arm's
+saturated laws (atan, tanh) the a-priori torque bound of paper B's eq. 4 must stay within each
+drive's limit, or the run is refused (exit 2, naming joint, bound and limit); --force runs it
+anyway.
+
+Exit status: 0 success, 1 the run faulted, 2 bad arguments or configuration, or refused by a
+pre-flight check, 130 interrupted (the run folder is still written).
 """
 
 
@@ -39,6 +44,8 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=nonneg_int, metavar="N", help="seed of the rig's RNG (default 0)")
     p.add_argument("--config", type=Path, metavar="FILE", help="configuration file (TOML), e.g. a run's config.toml")
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default runs/<plant>-<law>-<UTC time>/)")
+    p.add_argument("--force", action="store_true", default=None,
+                   help="start even if a pre-flight check (the a-priori torque bound) refuses")
     p.add_argument("--quiet", action="store_true", help="print only the run folder")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
     p.set_defaults(func=_main)
@@ -55,10 +62,12 @@ def run_and_report(overrides: dict, config: Path | None, out: Path | None, quiet
         outcome = session.run(resolved, out_dir, progress=progress)
     finally:
         progress.close()
-    if not quiet:
+    if not quiet and outcome.result.refused is None:
         print(format_metrics(outcome.metrics))
     print(f"run folder: {outcome.out_dir}")
-    if outcome.result.faulted:
+    if outcome.result.refused is not None:
+        print(f"canrig: error: refused to start: {outcome.result.refused}", file=sys.stderr)
+    elif outcome.result.faulted:
         print("canrig: the run faulted: " + "; ".join(
             f"{f['reason']}: {f.get('detail', '')}" for f in outcome.metrics["faults"]), file=sys.stderr)
     elif outcome.result.interrupted:
@@ -68,5 +77,6 @@ def run_and_report(overrides: dict, config: Path | None, out: Path | None, quiet
 
 def _main(args: argparse.Namespace) -> int:
     overrides = {"plant": args.plant, "law": args.law, "mode": args.mode, "bus": args.bus,
-                 "duration_s": args.duration, "rate_hz": args.rate, "seed": args.seed}
+                 "duration_s": args.duration, "rate_hz": args.rate, "seed": args.seed,
+                 "force": args.force}
     return run_and_report(overrides, args.config, args.out, args.quiet)

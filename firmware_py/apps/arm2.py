@@ -1,0 +1,175 @@
+"""The two-link arm application (paper B, Liu et al. 2009): joint encoders -> e -> pseudo-velocity
+filter -> bounded tracking law -> limiter, one drive per joint (nodes 1 and 2).
+
+Positions only: the law sees q (17-bit joint encoders), the reference's exact qd, qd', qd'' and
+the pseudo-velocity xi of eq. 2; no velocity is measured or differenced.
+
+Before the drives are enabled, :meth:`Arm2App.preflight` checks the a-priori bound of eq. 4
+(:mod:`firmware_py.laws.torque_bound`) for the saturated laws: if a joint's bound exceeds its drive
+limit the controller refuses to start (``StartupRefused``, exit 2), unless ``run.force`` is set
+(``canrig run --force``). The linear law has no bound: it runs, and the limiter clamps it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from dbc.configfile import require
+from firmware_py.apps.base import App, JointSpec
+from firmware_py.errors import StartupRefused
+from firmware_py.estimate import PseudoVelocityFilter, PseudoVelocityParams
+from firmware_py.feedback import UnwrappedAngle
+from firmware_py.laws.bounded import AtanGains, BoundedTrackingLaw, LinearGains, TanhGains
+from firmware_py.laws.torque_bound import BoundTerms, torque_bounds
+from firmware_py.limit import TorqueLimiter
+from firmware_py.models.arm2 import Arm2Model
+from firmware_py.plan.reference import ArmReference, ArmReferenceParams
+
+__all__ = ["Arm2Task", "Arm2App", "ARM2_LAWS"]
+
+_DBC_TORQUE_MAX = 327.67
+
+
+@dataclass(frozen=True)
+class Arm2Task:
+    """Table ``[controller.arm2]``: the controller's model of the arm, its limits, the bound check."""
+
+    #: a: M11 = a + 2 b cos q2 (kg m^2).
+    base_inertia_kg_m2: float = 3.3
+    #: b: cos q2 coupling of M and the Coriolis terms (kg m^2).
+    coupling_inertia_kg_m2: float = 0.12
+    #: c: M22 = c, M12 = c + b cos q2 (kg m^2).
+    distal_inertia_kg_m2: float = 0.11
+    #: g1, g2: G1 = g1 sin q1 + g2 sin(q1 + q2), G2 = g2 sin(q1 + q2) (Nm).
+    gravity_nm: tuple[float, ...] = (48.02, 1.96)
+    #: f_v1, f_v2 (Nm s/rad).
+    viscous_nm_s_per_rad: tuple[float, ...] = (2.5, 0.2)
+    #: Joint encoder counts per turn (must match the drives).
+    counts_per_rev: int = 131_072
+    #: The limiter's symmetric limits per joint (Nm): the drives' 120 and 20 Nm.
+    torque_limit_nm: tuple[float, ...] = (120.0, 20.0)
+    #: Reading of eq. 4 for the pre-flight check (see firmware_py.laws.torque_bound).
+    torque_bound: Literal["pointwise", "printed"] = "pointwise"
+
+    def __post_init__(self) -> None:
+        for key in ("gravity_nm", "viscous_nm_s_per_rad", "torque_limit_nm"):
+            v = getattr(self, key)
+            require(len(v) == 2, key, list(v), "must have one value per joint (2)")
+        require(self.base_inertia_kg_m2 > 0, "base_inertia_kg_m2", self.base_inertia_kg_m2, "must be > 0")
+        require(self.distal_inertia_kg_m2 > 0, "distal_inertia_kg_m2", self.distal_inertia_kg_m2, "must be > 0")
+        require(all(0 < x <= _DBC_TORQUE_MAX for x in self.torque_limit_nm), "torque_limit_nm",
+                list(self.torque_limit_nm), f"every value must be in (0, {_DBC_TORQUE_MAX}] (TORQUE_COMMAND range)")
+        require(0 < self.counts_per_rev <= 1 << 24, "counts_per_rev", self.counts_per_rev,
+                "must be in (0, 16777216] (24-bit JOINT_POSITION position)")
+
+    def model(self) -> Arm2Model:
+        """The controller's model built from this table."""
+        return Arm2Model(self.base_inertia_kg_m2, self.coupling_inertia_kg_m2, self.distal_inertia_kg_m2,
+                         self.gravity_nm, self.viscous_nm_s_per_rad)
+
+
+#: law name -> the ``[controller.<table>]`` tables it reads. The first law is the plant's default.
+ARM2_LAWS: dict[str, dict[str, type]] = {
+    "atan": {"reference": ArmReferenceParams, "pseudo_velocity": PseudoVelocityParams, "atan": AtanGains},
+    "tanh": {"reference": ArmReferenceParams, "pseudo_velocity": PseudoVelocityParams, "tanh": TanhGains},
+    "linear": {"reference": ArmReferenceParams, "pseudo_velocity": PseudoVelocityParams, "linear": LinearGains},
+}
+
+_COLUMNS = (
+    "t_s", "q1_ref_rad", "q1_rad", "q2_ref_rad", "q2_rad", "q1_ref_dot_rad_s", "q2_ref_dot_rad_s",
+    "e1_rad", "e2_rad", "xi1_rad_s", "xi2_rad_s", "ff1_nm", "ff2_nm",
+    "tau1_demand_nm", "tau2_demand_nm", "tau1_cmd_nm", "tau2_cmd_nm",
+)
+
+
+class Arm2App(App):
+    """Paper B's bounded-torque tracking on the two-link arm.
+
+    :param law_name: a key of :data:`ARM2_LAWS`.
+    :param task: the controller's model and limits.
+    :param tables: the law's tables (reference, pseudo_velocity, gains).
+    :param period_s: control period T (s).
+    """
+
+    node_ids = (1, 2)
+    feedback_role = "joint_position"
+    columns = _COLUMNS
+
+    def __init__(self, law_name: str, task: Arm2Task, tables: dict[str, object], period_s: float) -> None:
+        if law_name not in ARM2_LAWS:
+            raise ValueError(f"unknown arm2 law {law_name!r} (valid: {', '.join(ARM2_LAWS)})")
+        self.law_name = law_name
+        self.task = task
+        self.period_s = period_s
+        self.model = task.model()
+        self.reference = ArmReference(tables["reference"])  # type: ignore[arg-type]
+        self.filter = PseudoVelocityFilter(tables["pseudo_velocity"], 2, period_s)  # type: ignore[arg-type]
+        self.law = BoundedTrackingLaw(law_name, tables[law_name], self.model)
+        #: Eq. 4 per joint (the model part also for the linear law, whose total is ``None``).
+        self.bounds: tuple[BoundTerms, ...] = torque_bounds(
+            self.model, self.reference, self.law.feedback_bound_nm, task.torque_bound, step_s=min(period_s, 1e-3))
+        self.limiters = tuple(TorqueLimiter(lim) for lim in task.torque_limit_nm)
+        self.angles = tuple(UnwrappedAngle(task.counts_per_rev, task.counts_per_rev, signed_raw=False)
+                            for _ in self.node_ids)
+        self.joints = tuple(JointSpec(
+            name=f"joint{i}", node=i, target_rad=None, motion_end_s=None,
+            position_col=f"q{i}_rad", reference_col=f"q{i}_ref_rad", demand_col=f"tau{i}_demand_nm",
+            command_col=f"tau{i}_cmd_nm", torque_limit_nm=task.torque_limit_nm[i - 1],
+            torque_bound_nm=self.bounds[i - 1].total_nm) for i in self.node_ids)
+        self.refusal: str | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        self.filter.reset()
+        self.law.reset()
+        for lim in self.limiters:
+            lim.reset()
+        for a in self.angles:
+            a.reset()
+
+    def violations(self) -> list[str]:
+        """Joints whose a-priori bound exceeds the limit, one sentence each (empty: none)."""
+        out = []
+        for b, j in zip(self.bounds, self.joints):
+            total = b.total_nm
+            if total is not None and total > j.torque_limit_nm:
+                out.append(f"joint {b.joint} (node {j.node}): a-priori torque bound {total:.2f} Nm "
+                           f"(eq. 4 of Liu 2009, {b.mode}) exceeds the drive limit {j.torque_limit_nm:g} Nm")
+        return out
+
+    def preflight(self) -> None:
+        """Refuse to start a saturated law whose eq. 4 bound exceeds a drive limit (unless forced).
+
+        :raises StartupRefused: naming joint, bound and limit.
+        """
+        found = self.violations()
+        if not found:
+            return
+        self.refusal = "; ".join(found) + f" ({self.law_name} law)"
+        if not self.forced:
+            raise StartupRefused(self.refusal + "; lower kp/kd, or start anyway with --force")
+
+    def diagnostics(self) -> dict[str, object]:
+        """The bound check: per joint the bound and its terms, and whether a refusal was forced."""
+        return {"torque_bound": {
+            "mode": self.bounds[0].mode if self.bounds else None,
+            "forced": bool(self.forced and self.refusal),
+            "refusal": self.refusal,
+            "joints": [{"joint": b.joint, "bound_nm": b.total_nm, "model_nm": b.model_nm,
+                        "inertia_nm": b.inertia_nm, "coriolis_nm": b.coriolis_nm, "gravity_nm": b.gravity_nm,
+                        "friction_nm": b.friction_nm, "feedback_nm": b.feedback_nm, "at_s": b.at_s,
+                        "limit_nm": j.torque_limit_nm} for b, j in zip(self.bounds, self.joints)],
+        }}
+
+    def tick(self, k: int, t_s: float, feedback: dict[int, tuple]) -> tuple[list[float], tuple]:
+        q = [a.update(int(feedback[n][0])) for a, n in zip(self.angles, self.node_ids)]
+        qd, qd_dot, qd_ddot = self.reference(t_s)
+        e = [qd[0] - q[0], qd[1] - q[1]]
+        xi = self.filter.update(e)
+        demand = self.law.update(q, qd, qd_dot, qd_ddot, xi)
+        cmd = [lim(d) for lim, d in zip(self.limiters, demand)]
+        ff = self.law.feedforward_nm
+        row = (t_s, qd[0], q[0], qd[1], q[1], qd_dot[0], qd_dot[1], e[0], e[1], xi[0], xi[1], ff[0], ff[1],
+               demand[0], demand[1], cmd[0], cmd[1])
+        return cmd, row

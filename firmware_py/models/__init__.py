@@ -1,0 +1,1 @@
+"""The controller's own models of its plants (it never imports the rig's)."""
