@@ -78,6 +78,13 @@ class PseudoVelocityFilter:
 
     (forward Euler would need ``mu T < 2`` to be stable at all; this is exact for any mu T).
 
+    What the sampled xi reads: for an error ramp ``e = v t`` it settles at
+    ``v mu T / (1 - exp(-mu T))``, **1.27 v** for the paper's mu = 500 at 1 kHz. xi_k is the
+    filter's output just after the held error steps to e_k (where the continuous xi jumps by
+    ``mu (e_k - e_{k-1})``); averaged over the period it is exactly v. So at 1 kHz the sampled
+    law's effective derivative gain is about 27 % above the continuous one; it tends to 1 as
+    ``mu T -> 0``.
+
     :param params: mu.
     :param n: number of joints.
     :param period_s: control period T (s).

@@ -1,0 +1,242 @@
+"""Paper B's laws (eqs. 2, 20-22 of Liu 2009) against hand-computed values, the exact pseudo-velocity
+filter, and the a-priori bound of eq. 4 (never exceeded; refuses a gain set that violates it)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dbc.configfile import ParamError
+from firmware_py.apps.arm2 import ARM2_LAWS, Arm2App, Arm2Task
+from firmware_py.errors import StartupRefused
+from firmware_py.estimate import PseudoVelocityFilter, PseudoVelocityParams
+from firmware_py.laws.bounded import AtanGains, BoundedTrackingLaw, LinearGains, TanhGains
+from firmware_py.laws.torque_bound import torque_bounds
+from firmware_py.models.arm2 import Arm2Model
+from firmware_py.plan.reference import ArmReference, ArmReferenceParams
+from rig_sim.integrate import integrate
+
+MODEL = Arm2Model(3.3, 0.12, 0.11, (48.02, 1.96), (2.5, 0.2))
+REF = ArmReference(ArmReferenceParams())
+GAINS = {"atan": AtanGains(), "tanh": TanhGains(), "linear": LinearGains()}
+
+
+def _app(law: str, **gains) -> Arm2App:
+    if not gains and law in _APPS:
+        return _APPS[law]
+    tables = {name: cls() for name, cls in ARM2_LAWS[law].items()}
+    if gains:
+        tables[law] = type(tables[law])(**gains)
+    return Arm2App(law, Arm2Task(), tables, 0.001)
+
+
+_APPS: dict[str, Arm2App] = {}
+_APPS.update({law: _app(law) for law in ARM2_LAWS})
+
+
+# -- the filter (eq. 2) -----------------------------------------------------------------------
+def test_filter_starts_from_r_zero():
+    f = PseudoVelocityFilter(PseudoVelocityParams(), 2, 0.001)
+    e0 = [math.radians(5), math.radians(10)]
+    assert f.update(e0) == pytest.approx([500 * e0[0], 500 * e0[1]])
+
+
+def test_filter_hand_computed_two_steps():
+    # mu = 500, T = 1 ms: a = exp(-0.5) = 0.60653066
+    f = PseudoVelocityFilter(PseudoVelocityParams(), 1, 0.001)
+    a = math.exp(-0.5)
+    assert f.update([0.01]) == pytest.approx([5.0])          # xi0 = 0 + 500 * 0.01
+    assert f.r == pytest.approx([-(1 - a) * 5.0])             # r1 = -(1 - a) 500 e0 = -1.9673467
+    assert f.update([0.02]) == pytest.approx([-1.9673467 + 10.0], abs=1e-7)
+    assert f.r == pytest.approx([a * -1.9673467 - (1 - a) * 10.0], abs=1e-7)
+
+
+def test_filter_is_the_exact_zoh_discretisation():
+    """Against the continuous filter integrated finely (RK4) with e held over each period."""
+    mu, period = 500.0, 0.001
+    f = PseudoVelocityFilter(PseudoVelocityParams(mu=mu), 1, period)
+    es = [0.01 * math.sin(3.0 * k * period) + 0.002 * k * period for k in range(50)]
+    r = [0.0]
+    for k, e in enumerate(es):
+        xi = f.update([e])[0]
+        assert xi == pytest.approx(r[0] + mu * e, abs=1e-9)
+        r = integrate(lambda _t, x, u: [-mu * (x[0] + mu * u[0])], k * period, r, [e], period, 100)
+        assert f.r[0] == pytest.approx(r[0], abs=1e-9)
+
+
+def test_filter_on_a_ramp_hand_computed():
+    """e = v t: with r_k = -mu e_k + c the recursion gives xi_k = c = v mu T / (1 - exp(-mu T)),
+    1.2707 v for mu T = 0.5: sampled right after each step of the held error, xi reads 27 %
+    above the error's velocity (its average over the period is exactly v)."""
+    f = PseudoVelocityFilter(PseudoVelocityParams(), 1, 0.001)
+    xi = [f.update([0.5 * k * 0.001])[0] for k in range(200)]
+    assert xi[-1] == pytest.approx(0.5 * 1.2707470, rel=1e-6)
+
+
+def test_filter_mu_validated():
+    with pytest.raises(ParamError, match="mu"):
+        PseudoVelocityParams(mu=0.0)
+
+
+# -- the laws (eqs. 20-22) ---------------------------------------------------------------------
+Q, QD, QD1, QD2, XI = (0.2, -0.4), (0.25, -0.3), (0.8, -1.2), (2.0, 3.0), (4.0, -0.05)
+
+
+def _ff():
+    # M(q) qd'' + C(q, qd') qd' + G(q) + Fv qd' by hand with q2 = -0.4: cos = 0.921061, sin = -0.389418
+    c, s = math.cos(-0.4), math.sin(-0.4)
+    m11, m12, m22 = 3.3 + 0.24 * c, 0.11 + 0.12 * c, 0.11
+    v1, v2 = QD1
+    a1, a2 = QD2
+    g12 = 1.96 * math.sin(0.2 - 0.4)
+    ff1 = m11 * a1 + m12 * a2 - 0.12 * s * v2 * v1 - 0.12 * s * (v1 + v2) * v2 + 48.02 * math.sin(0.2) + g12 + 2.5 * v1
+    ff2 = m12 * a1 + m22 * a2 + 0.12 * s * v1 * v1 + g12 + 0.2 * v2
+    return ff1, ff2
+
+
+def test_feedforward_hand_computed():
+    ff1, ff2 = _ff()
+    assert MODEL.feedforward(Q, QD, QD1, QD2) == pytest.approx((ff1, ff2), abs=1e-12)
+    # row 1: 7.042109 + 0.661582 - 0.044861 + 0.022430 + 9.540101 - 0.389392 + 2.0
+    assert ff1 == pytest.approx(18.831970, abs=1e-6)
+    # row 2: M21 a1 + M22 a2 + C21 v1 + G2 + f2 v2 = 0.441055 + 0.33 - 0.029907 - 0.389392 - 0.24
+    assert ff2 == pytest.approx(0.111755, abs=1e-6)
+
+
+@pytest.mark.parametrize("kind,fb", [
+    # e = (0.05, 0.1); xi = (4, -0.05)
+    ("atan", (4.5 * math.atan(3 * 0.05) + 1.5 * math.atan(3 * 4.0), 4.0 * math.atan(2 * 0.1) + 0.5 * math.atan(2 * -0.05))),
+    ("tanh", (4.5 * math.tanh(0.05) + 1.5 * math.tanh(4.0), 4.0 * math.tanh(0.1) + 0.5 * math.tanh(-0.05))),
+    ("linear", (4.5 * 0.05 + 1.5 * 4.0, 4.0 * 0.1 + 0.5 * -0.05)),
+])
+def test_each_law_hand_computed(kind, fb):
+    law = BoundedTrackingLaw(kind, GAINS[kind], MODEL)
+    tau = law.update(Q, QD, QD1, QD2, XI)
+    ff = _ff()
+    assert tau == pytest.approx([ff[0] + fb[0], ff[1] + fb[1]], abs=1e-12)
+    assert law.feedforward_nm == pytest.approx(list(ff))
+    assert [p + d for p, d in zip(law.p_term_nm, law.d_term_nm)] == pytest.approx(list(fb))
+
+
+def test_atan_numbers():
+    # 4.5 atan(3 * 0.05) = 0.670005; 1.5 atan(3 * 4) = 2.231483, close to its ceiling 1.5 pi/2 = 2.356
+    law = BoundedTrackingLaw("atan", AtanGains(), MODEL)
+    law.update(Q, QD, QD1, QD2, XI)
+    assert law.p_term_nm[0] == pytest.approx(0.670005, abs=1e-6)
+    assert law.d_term_nm[0] == pytest.approx(2.231483, abs=1e-6)
+
+
+@pytest.mark.parametrize("cls,key,value,match", [
+    (AtanGains, "ke", (0.5, 2.0), ">= 1"), (AtanGains, "kp", (4.5,), "one value per joint"),
+    (TanhGains, "kd", (0.0, 1.0), "> 0"), (LinearGains, "kp", (-1.0, 1.0), "> 0"),
+])
+def test_gains_validated(cls, key, value, match):
+    with pytest.raises(ParamError, match=match):
+        cls(**{key: value})
+
+
+# -- the bound (eq. 4) -------------------------------------------------------------------------
+def test_paper_gains_pass_pointwise_but_not_as_printed():
+    fb = (6.0 * math.pi / 2, 4.5 * math.pi / 2)
+    pw = torque_bounds(MODEL, REF, fb, "pointwise")
+    pr = torque_bounds(MODEL, REF, fb, "printed")
+    assert [b.total_nm for b in pw] == pytest.approx([116.59, 14.25], abs=0.01)
+    assert [b.total_nm for b in pr] == pytest.approx([123.48, 15.31], abs=0.01)
+    assert pw[0].total_nm < 120 < pr[0].total_nm
+    for a, b in zip(pw, pr):
+        assert a.total_nm <= b.total_nm
+        assert a.gravity_nm == b.gravity_nm and a.feedback_nm == b.feedback_nm
+
+
+def test_bound_grid_is_fine_enough():
+    fb = (6.0 * math.pi / 2, 4.5 * math.pi / 2)
+    coarse = torque_bounds(MODEL, REF, fb, "pointwise", step_s=1e-3)
+    fine = torque_bounds(MODEL, REF, fb, "pointwise", step_s=1e-4)
+    for a, b in zip(coarse, fine):
+        assert a.total_nm == pytest.approx(b.total_nm, rel=1e-5)
+
+
+def test_reference_is_periodic_after_its_transient():
+    assert REF.common_period_s == pytest.approx(2 * math.pi / 1.5)
+    t0 = REF.transient_s
+    for dt in (0.0, 0.37, 1.9):
+        a, b = REF(t0 + dt), REF(t0 + dt + REF.common_period_s)
+        for x, y in zip(a, b):
+            assert x == pytest.approx(y, abs=1e-9)
+
+
+def test_incommensurate_frequencies_fall_back_to_per_joint_maxima():
+    ref = ArmReference(ArmReferenceParams(omega_rad_s=(6.0, math.sqrt(2.0))))
+    assert ref.horizon_s is None
+    b = torque_bounds(MODEL, ref, (1.0, 1.0), "pointwise")
+    assert b[0].mode == "per-joint" and b[0].total_nm > 0
+
+
+@settings(max_examples=300, deadline=None)
+@given(kind=st.sampled_from(["atan", "tanh"]), t=st.floats(0.0, 20.0),
+       q1=st.floats(-10, 10), q2=st.floats(-10, 10), xi1=st.floats(-1e4, 1e4), xi2=st.floats(-1e4, 1e4))
+def test_saturated_laws_never_exceed_their_bound(kind, t, q1, q2, xi1, xi2):
+    """Whatever the arm does (any q, any pseudo-velocity), |tau_i| <= eq. 4's bound."""
+    app = _app(kind)
+    qd, v, a = REF(t)
+    tau = app.law.update((q1, q2), qd, v, a, (xi1, xi2))
+    for b, x in zip(app.bounds, tau):
+        assert abs(x) <= b.total_nm
+
+
+def test_linear_law_has_no_bound_and_runs():
+    app = _app("linear")
+    assert [j.torque_bound_nm for j in app.joints] == [None, None]
+    app.preflight()  # no refusal
+
+
+@pytest.mark.parametrize("law", ["atan", "tanh"])
+def test_paper_gains_are_accepted(law):
+    app = _app(law)
+    app.preflight()
+    assert app.violations() == []
+    assert all(j.torque_bound_nm < j.torque_limit_nm for j in app.joints)
+
+
+@pytest.mark.parametrize("law,gains,joints", [
+    ("atan", {"kp": (20.0, 4.0)}, [1]),
+    ("atan", {"kp": (4.5, 10.0)}, [2]),
+    ("tanh", {"kp": (30.0, 20.0), "kd": (1.5, 0.5)}, [1, 2]),
+])
+def test_bound_check_refuses_a_violating_gain_set(law, gains, joints):
+    app = _app(law, **gains)
+    with pytest.raises(StartupRefused) as exc:
+        app.preflight()
+    msg = str(exc.value)
+    for j in joints:
+        b = app.bounds[j - 1]
+        assert f"joint {j}" in msg and f"{b.total_nm:.2f} Nm" in msg
+        assert f"limit {app.joints[j - 1].torque_limit_nm:g} Nm" in msg
+    assert "--force" in msg
+    app.forced = True
+    app.preflight()  # forced: runs, and says so
+    assert app.diagnostics()["torque_bound"]["forced"] is True
+
+
+def test_printed_mode_refuses_the_papers_own_gains():
+    tables = {name: cls() for name, cls in ARM2_LAWS["atan"].items()}
+    app = Arm2App("atan", Arm2Task(torque_bound="printed"), tables, 0.001)
+    with pytest.raises(StartupRefused, match="joint 1 .*123.48 Nm"):
+        app.preflight()
+
+
+def test_linear_start_up_spike_hand_computed():
+    """Tick 0: q = 0, qd(0) = (5, 10) deg, qd'(0) = qd''(0) = 0, r(0) = 0 so xi = 500 e:
+    tau = Kp e + Kd 500 e = (4.5 + 750) 5 deg and (4 + 250) 10 deg = 65.85 and 44.33 Nm."""
+    app = _app("linear")
+    counts = {1: (0, 1), 2: (0, 1)}
+    cmd, row = app.tick(0, 0.0, counts)
+    cols = dict(zip(app.columns, row))
+    assert cols["tau1_demand_nm"] == pytest.approx(754.5 * math.radians(5), abs=1e-9)
+    assert cols["tau2_demand_nm"] == pytest.approx(254.0 * math.radians(10), abs=1e-9)
+    assert cols["tau1_demand_nm"] == pytest.approx(65.85, abs=0.01)
+    assert cmd == pytest.approx([65.85, 20.0], abs=0.01)  # joint 2 clamped by the limiter
