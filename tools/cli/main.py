@@ -11,12 +11,12 @@ import sys
 
 from dbc.configfile import ConfigError
 from dbc.errors import ContractError
-from tools.cli import demo, run
+from tools.cli import demo, report, run
 from tools.cli.common import UsageError
 
 __all__ = ["main", "build_parser"]
 
-SUBCOMMANDS = (run, demo)
+SUBCOMMANDS = (run, demo, report)
 
 
 def build_parser() -> argparse.ArgumentParser:
