@@ -85,7 +85,8 @@ def test_gravity_is_the_gradient_of_the_potential():
     for q in [(0.3, 0.4), (-1.0, 2.0), (2.0, -0.5)]:
         def pot(a, b):
             return PLANT.energy([a, b, 0.0, 0.0])
-        grad = ((pot(q[0] + h, q[1]) - pot(q[0] - h, q[1])) / (2 * h), (pot(q[0], q[1] + h) - pot(q[0], q[1] - h)) / (2 * h))
+        grad = ((pot(q[0] + h, q[1]) - pot(q[0] - h, q[1])) / (2 * h),
+                (pot(q[0], q[1] + h) - pot(q[0], q[1] - h)) / (2 * h))
         assert grad == pytest.approx(PLANT.gravity(*q), abs=1e-6)
         assert MODEL.gravity(q) == pytest.approx(PLANT.gravity(*q), abs=1e-12)
 

@@ -108,7 +108,8 @@ def test_feedforward_hand_computed():
 
 @pytest.mark.parametrize("kind,fb", [
     # e = (0.05, 0.1); xi = (4, -0.05)
-    ("atan", (4.5 * math.atan(3 * 0.05) + 1.5 * math.atan(3 * 4.0), 4.0 * math.atan(2 * 0.1) + 0.5 * math.atan(2 * -0.05))),
+    ("atan", (4.5 * math.atan(3 * 0.05) + 1.5 * math.atan(3 * 4.0),
+              4.0 * math.atan(2 * 0.1) + 0.5 * math.atan(2 * -0.05))),
     ("tanh", (4.5 * math.tanh(0.05) + 1.5 * math.tanh(4.0), 4.0 * math.tanh(0.1) + 0.5 * math.tanh(-0.05))),
     ("linear", (4.5 * 0.05 + 1.5 * 4.0, 4.0 * 0.1 + 0.5 * -0.05)),
 ])

@@ -150,3 +150,19 @@ def test_refusal_exits_2_naming_joint_bound_and_limit_and_force_runs_it(tmp_path
     m = json.loads((tmp_path / "forced" / "metrics.json").read_text())
     assert m["completed"] and m["controller"]["torque_bound"]["forced"] is True
     assert "force = true" in (tmp_path / "forced" / "config.toml").read_text()
+
+
+ALL = [("sea", law) for law in SEA_LAWS] + [("arm2", law) for law in ("atan", "tanh", "linear")]
+
+
+@pytest.mark.parametrize("plant,law", ALL)
+def test_every_law_writes_the_same_run_folder_and_repeats_from_its_config(tmp_path, plant, law):
+    out = session.run(resolve(None, {"plant": plant, "law": law, "duration_s": 0.2}), tmp_path / "a")
+    for name in ("metrics.json", "trace.log", "config.toml", "samples.csv", "plot.png"):
+        assert (out.out_dir / name).stat().st_size > 0, name
+    m = json.loads((out.out_dir / "metrics.json").read_text())
+    nodes = (1,) if plant == "sea" else (1, 2)
+    assert [j["node"] for j in m["joints"]] == list(nodes)
+    assert m["plant"] == plant and m["law"] == law and m["completed"]
+    again = session.run(resolve(out.out_dir / "config.toml"), tmp_path / "b")
+    assert again.metrics["trace_digest"] == m["trace_digest"]

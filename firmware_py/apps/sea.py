@@ -165,7 +165,8 @@ class SeaApp(App):
     def _make_planner(self, theta0: float) -> ImpulseShaper | ConstantReference:
         if self._impulses is None:
             return ConstantReference(self.law.theta_p)  # type: ignore[union-attr]
-        base = BangBangTrajectory(theta0, self.task.motor_target_rad, self._traj.accel_time_s)  # type: ignore[union-attr]
+        traj: BaseTrajectoryParams = self._traj  # type: ignore[assignment]
+        base = BangBangTrajectory(theta0, self.task.motor_target_rad, traj.accel_time_s)
         if self._fir is not None:
             return FirPlanner(base, self._coeffs, self._fir.spacing_s, base.duration_s)
         return ImpulseShaper(base, self._impulses, base.duration_s)

@@ -53,7 +53,8 @@ class Arm2Model:
         m12 = self.c + cb
         return ((self.a + 2.0 * cb, m12), (m12, self.c))
 
-    def coriolis_matrix(self, q: Sequence[float], v: Sequence[float]) -> tuple[tuple[float, float], tuple[float, float]]:
+    def coriolis_matrix(self, q: Sequence[float],
+                        v: Sequence[float]) -> tuple[tuple[float, float], tuple[float, float]]:
         """``C(q, v)`` (Nm s/rad); linear in v (property P3)."""
         bs = self.b * math.sin(q[1])
         return ((-bs * v[1], -bs * (v[0] + v[1])), (bs * v[0], 0.0))

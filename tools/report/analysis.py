@@ -88,7 +88,8 @@ def arm_row(law: str, joint: int, s: Mapping[str, np.ndarray], metrics: Mapping[
 
     return ArmRow(
         law=law, joint=joint, settling_time_s=j["settling_time_s"], overshoot_deg=math.degrees(j["overshoot_rad"]),
-        rms_error_after_2s_deg=deg(j["rms_error_after_2s_rad"]), max_error_after_2s_deg=deg(j["max_error_after_2s_rad"]),
+        rms_error_after_2s_deg=deg(j["rms_error_after_2s_rad"]),
+        max_error_after_2s_deg=deg(j["max_error_after_2s_rad"]),
         start_demand_nm=float(np.max(np.abs(s[f"tau{joint}_demand_nm"][first]))),
         peak_demand_nm=j["peak_demand_nm"], peak_torque_nm=j["peak_torque_nm"], limit_nm=j["torque_limit_nm"],
         bound_nm=j["torque_bound_nm"], printed_bound_nm=printed_bound_nm, limit_hit=j["limit_hit"])
