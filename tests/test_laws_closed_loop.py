@@ -166,3 +166,24 @@ def test_every_law_writes_the_same_run_folder_and_repeats_from_its_config(tmp_pa
     assert m["plant"] == plant and m["law"] == law and m["completed"]
     again = session.run(resolve(out.out_dir / "config.toml"), tmp_path / "b")
     assert again.metrics["trace_digest"] == m["trace_digest"]
+
+
+def test_arm_drive_clamps_flags_and_counts_when_the_controller_lets_it(tmp_path):
+    """With the controller's own limit above the drive's (50 Nm against 20 Nm on joint 2) the linear
+    law's start-up spike reaches drive 2: it clamps to 20 Nm, sets statusword bit 11 and counts it."""
+    import can
+
+    from dbc.codec import get_codec
+
+    cfg = tmp_path / "loose.toml"
+    cfg.write_text('[run]\nplant = "arm2"\nlaw = "linear"\nduration_s = 0.1\n\n'
+                   '[controller.arm2]\ntorque_limit_nm = [120.0, 50.0]\n')
+    out = session.run(resolve(cfg), tmp_path / "run")
+    m = out.metrics
+    assert m["completed"]
+    assert m["rig"]["saturations"]["2"] > 0 and m["rig"]["saturations"]["1"] == 0
+    assert not m["joints"][1]["limit_hit"]  # the controller's limiter did not clamp: the drive did
+    status = get_codec()["STATUS_2"]
+    words = [status.decode(bytes(f.data))[0] for f in can.LogReader(str(out.out_dir / "trace.log"))
+             if f.arbitration_id == status.frame_id]
+    assert any(w & 0x0800 for w in words) and not (words[-1] & 0x0800)
