@@ -2,7 +2,7 @@
 
 Whatever answers on the bus (the rig process, a real drive) gets SYNC, the enable sequence and
 torque commands, exactly as in ``canrig run``. Exit 0 on success, 1 when the run faulted, 2 on
-bad arguments or configuration. ``--out DIR`` writes ``samples.csv`` and ``controller.json``.
+bad arguments or configuration or when a pre-flight check refused to start (``--force`` overrides). ``--out DIR`` writes ``samples.csv`` and ``controller.json``.
 """
 
 from __future__ import annotations
@@ -32,6 +32,8 @@ def build_parser(prog: str = "python -m firmware_py") -> argparse.ArgumentParser
     p.add_argument("--rate", type=float, metavar="HZ", help="control and SYNC rate (default 1000)")
     p.add_argument("--duration", type=float, metavar="S", help="experiment length (default 5)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), help="lockstep (default) or realtime")
+    p.add_argument("--force", action="store_true", default=None,
+                   help="start even if a pre-flight check (the a-priori torque bound) refuses")
     p.add_argument("--out", type=Path, metavar="DIR", help="write samples.csv and controller.json here")
     can_cli.add_bus_arguments(p)
     return p
@@ -43,7 +45,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m firmware_py") -> 
         doc, source = read_toml(args.config) if args.config else ({}, None)
         run = doc.setdefault("run", {})
         for key, value in (("plant", args.plant), ("law", args.law), ("rate_hz", args.rate),
-                           ("duration_s", args.duration), ("mode", args.mode)):
+                           ("duration_s", args.duration), ("mode", args.mode), ("force", args.force)):
             if value is not None:
                 run[key] = value
         setup = controller_setup_from_doc(doc, file=args.config, source=source)
@@ -74,6 +76,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m firmware_py") -> 
     summary = {"ticks": result.ticks, "faults": result.faults, "interrupted": result.interrupted,
                "deadline_misses": result.deadline_misses, "missing_feedback": result.missing_feedback,
                "held_ticks": result.held_ticks, "loop": result.loop,
+               "refused": result.refused, "controller": app.diagnostics(),
                "frames": {"sent": dict(result.frames_sent), "received": dict(result.frames_received),
                           "rejected": dict(result.frames_rejected)}}
     if args.out is not None:
@@ -86,4 +89,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m firmware_py") -> 
     print(f"ticks {result.ticks}, faults {len(result.faults)}")
     for f in result.faults:
         print(f"fault: {f['reason']} at tick {f.get('tick')}: {f.get('detail', '')}", file=sys.stderr)
+    if result.refused is not None:
+        print(f"{prog}: error: refused to start: {result.refused}", file=sys.stderr)
+        return 2
     return 130 if result.interrupted else (1 if result.faulted else 0)

@@ -57,6 +57,8 @@ class RunParams:
     seed: int = 0
     #: Injected faults, ``[SIDE:]KIND=ARGS[@MESSAGE]`` each (see :mod:`dbc.faultbus`).
     faults: tuple[str, ...] = ()
+    #: Start even if the controller's pre-flight check refuses (``canrig run --force``).
+    force: bool = False
 
     def __post_init__(self) -> None:
         require(self.plant in APPS, "plant", self.plant, f"must be one of {', '.join(sorted(APPS))}")

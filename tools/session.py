@@ -54,9 +54,11 @@ class RunOutcome:
 
     @property
     def exit_code(self) -> int:
-        """0 success, 1 faulted, 130 interrupted."""
+        """0 success, 1 faulted, 2 refused to start (a pre-flight check), 130 interrupted."""
         if self.result.interrupted:
             return 130
+        if self.result.refused is not None:
+            return 2
         return 1 if self.result.faulted else 0
 
 
@@ -215,6 +217,7 @@ def _run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None]
              "reconciliation": reconcile(result.frames_sent, (rig_metrics or {}).get("frames_sent", {}), per_message)}
     metrics = build_metrics(resolved, result, trace_digest=recorder.trace_digest, trace=trace,
                             rig=rig_metrics, joints=app.joints)
+    metrics["controller"] = app.diagnostics()
     if children.exit_codes:
         metrics["children"] = children.exit_codes
     injected: dict[str, int] = dict((rig_metrics or {}).get("faults_injected", {}))

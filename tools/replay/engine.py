@@ -116,6 +116,9 @@ def replay_trace(trace: str | Path, config: str | Path | None = None, *,
     if bus.interrupt_emulated:
         notes.append(f"the recorded run was interrupted (Ctrl-C) during tick {bus.tick} (metrics.json): the replay "
                      "interrupted the controller at the same frame and compared its shut-down")
+    elif recorded is not None and recorded.get("interrupted"):
+        notes.append(f"the recorded run was interrupted (Ctrl-C) after tick {bus.tick}, between two ticks "
+                     "(metrics.json): the replay ran to the same tick and compared its shut-down")
     if bus.ended_at_tick is not None:
         notes.append(f"the trace ends during tick {bus.ended_at_tick}, before the controller was done (a trace cut "
                      "short?): what the controller did after its end was not compared")
