@@ -149,15 +149,18 @@ class ControlLoop:
         self._last_torques: list[float] = [0.0] * len(app.node_ids)
 
     # -- bus primitives ---------------------------------------------------------------------
-    def _send(self, msg: can.Message) -> None:
-        # take in what has already arrived first: the sink then sees frames in bus order
+    def _send(self, *msgs: can.Message) -> None:
+        """Send *msgs* back to back, after taking in what has already arrived: the sink then sees
+        every frame in bus order."""
         recv, dispatch = self.bus.recv, self._dispatch
         while (pending := recv(0.0)) is not None:
             dispatch(pending)
-        self.bus.send(msg)
-        self.result.frames_sent[self._names[msg.arbitration_id]] += 1
-        if self.sink is not None:
-            self.sink.on_frame(msg, True)
+        send, sent, names, sink = self.bus.send, self.result.frames_sent, self._names, self.sink
+        for msg in msgs:
+            send(msg)
+            sent[names[msg.arbitration_id]] += 1
+            if sink is not None:
+                sink.on_frame(msg, True)
 
     def _dispatch(self, msg: can.Message) -> None:
         if self.sink is not None:
@@ -191,17 +194,23 @@ class ControlLoop:
     def _pump_until(self, done: Callable[[], bool], deadline: float) -> bool:
         """Receive and dispatch frames until *done()* or the clock passes *deadline*."""
         idle, recv, dispatch, clock = self.idle, self.bus.recv, self._dispatch, self.clock
-        while not done():
-            if idle is not None:
+        if idle is not None:
+            while not done():
                 handled = idle()
-                msg = recv(0.0)
-                if msg is None and handled == 0:
-                    return done()  # the in-process peer is idle: nothing more is coming
-            else:
-                left = deadline - clock()
-                if left <= 0.0:
-                    return False
-                msg = recv(min(0.05, left))
+                got = False
+                while (msg := recv(0.0)) is not None:  # everything the peer just sent
+                    got = True
+                    dispatch(msg)
+                    if done():
+                        return True
+                if not got and (handled == 0 or clock() > deadline):
+                    return done()  # the in-process peer is idle (or the watchdog ran out)
+            return True
+        while not done():
+            left = deadline - clock()
+            if left <= 0.0:
+                return False
+            msg = recv(min(0.05, left))
             if msg is not None:
                 dispatch(msg)
             elif clock() > deadline:
@@ -284,10 +293,7 @@ class ControlLoop:
             else:
                 self._held = 0
                 self._last_torques = torques
-                for node, tau in zip(self.app.node_ids, torques):
-                    self._send(self.tx.torque(node, tau, counter))
-                if k % self.params.heartbeat_every == 0:
-                    self._send(self.tx.heartbeat(NmtState.operational))
+                self._send_commands(k, torques, counter)
                 res.rows.append(row)
                 res.ticks += 1
                 return True
@@ -301,11 +307,16 @@ class ControlLoop:
                       detection_ticks=self._held)
             raise DriveFault(sup.faults[-1]["detail"])
         res.held_ticks += 1
-        for node, tau in zip(self.app.node_ids, self._last_torques):
-            self._send(self.tx.torque(node, tau, counter))
-        if k % self.params.heartbeat_every == 0:
-            self._send(self.tx.heartbeat(NmtState.operational))
+        self._send_commands(k, self._last_torques, counter)
         return False
+
+    def _send_commands(self, k: int, torques: list[float], counter: int) -> None:
+        """The torque command of every node, and the heartbeat when it is due, as one burst."""
+        torque = self.tx.torque
+        msgs = [torque(node, tau, counter) for node, tau in zip(self.app.node_ids, torques)]
+        if k % self.params.heartbeat_every == 0:
+            msgs.append(self.tx.heartbeat(NmtState.operational))
+        self._send(*msgs)
 
     def _report_progress(self, k: int) -> None:
         if self.checkpoint is not None:

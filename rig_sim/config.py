@@ -6,6 +6,7 @@ object 0x1006) and ``run.seed`` (its RNG); every other table belongs to someone 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,7 @@ from typing import Any
 from dbc.configfile import ConfigError, bind, locate, require, to_table
 from dbc.faultbus import parse_fault
 from dbc.schedule import every_syncs
-from rig_sim.plants import PLANTS, params_class
+from rig_sim.plants import PLANTS, default_substeps, params_class
 
 __all__ = ["RigParams", "RigSetup", "rig_setup_from_doc"]
 
@@ -22,8 +23,10 @@ __all__ = ["RigParams", "RigSetup", "rig_setup_from_doc"]
 class RigParams:
     """Rig-wide settings (table ``[rig]``)."""
 
-    #: RK4 sub-steps per SYNC period (the smoothed Coulomb term needs h <= 0.16 ms).
-    substeps: int = 10
+    #: RK4 sub-steps per SYNC period; 0 = the plant's default, which keeps the step at or below
+    #: its ``max_step_s`` (sea 0.1 ms: its smoothed Coulomb term needs h <= 0.16 ms, 10 sub-steps
+    #: at 1 kHz; arm2 0.5 ms, 2 at 1 kHz). The effective configuration holds the number used.
+    substeps: int = 0
     #: STATUS_n goes out every this many SYNCs (and whenever the statusword changes).
     #: Default: the DBC's ``CanrigEverySyncs`` of STATUS_n (10).
     status_every: int = every_syncs("STATUS_1")
@@ -44,7 +47,8 @@ class RigParams:
     lockstep_sync_timeout_s: float = 2.0
 
     def __post_init__(self) -> None:
-        for key in ("substeps", "status_every", "heartbeat_every"):
+        require(self.substeps >= 0, "substeps", self.substeps, "must be >= 1 (or 0: the plant's default)")
+        for key in ("status_every", "heartbeat_every"):
             v = getattr(self, key)
             require(v >= 1, key, v, "must be >= 1")
         require(self.encoder_noise_counts >= 0, "encoder_noise_counts", self.encoder_noise_counts, "must be >= 0")
@@ -113,6 +117,8 @@ def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, s
         if not isinstance(sub, dict):
             raise ConfigError(f"rig.{name} must be a table", file=file, line=locate(source, "rig", name), key=f"rig.{name}")
     rig = bind(RigParams, table, name="rig", file=file, source=source)
+    if rig.substeps == 0:
+        rig = dataclasses.replace(rig, substeps=default_substeps(plant, 1.0 / float(rate)))
     plant_params = bind(params_class(plant), plant_tables.get(plant, {}), name=f"rig.{plant}", file=file, source=source)
     mode = run.get("mode", "lockstep")
     faults = []

@@ -33,7 +33,7 @@ from rig_sim.config import RigSetup
 from rig_sim.drive import Drive
 from rig_sim.frames import RigFrames
 from rig_sim.integrate import integrate
-from rig_sim.plants import make_plant
+from rig_sim.plants import default_substeps, make_plant
 from rig_sim.watchdog import DriveWatchdog
 
 __all__ = ["RigNode", "FAULT_CODES"]
@@ -74,7 +74,7 @@ class RigNode:
                           for n in self.drives}
         #: Every fault: ``time_s`` (rig time), ``node``, ``code``, ``reason``, ``periods_to_zero_torque``.
         self.faults: list[dict[str, Any]] = []
-        self._substeps = setup.rig.substeps
+        self.substeps = setup.rig.substeps or default_substeps(setup.plant, self.period_s)
         #: A plant's own unrolled RK4 (identical arithmetic, faster), if it has one.
         self._advance = getattr(self.plant, "advance", None)
         self._noise = setup.rig.encoder_noise_counts
@@ -150,11 +150,11 @@ class RigNode:
                 return []
             u = [self.drives[n].torque_nm for n in self.plant.node_ids]
             if self._advance is not None:
-                self.x = self._advance(self.x, u, elapsed * self.period_s, elapsed * self._substeps)
+                self.x = self._advance(self.x, u, elapsed * self.period_s, elapsed * self.substeps)
             else:
                 self.x = integrate(self.plant.rhs, self.t, self.x, u, elapsed * self.period_s,
-                                   elapsed * self._substeps)
-            self.physics_steps += elapsed * self._substeps
+                                   elapsed * self.substeps)
+            self.physics_steps += elapsed * self.substeps
             self.periods += elapsed
             for n, drive in self.drives.items():
                 torque = self._pending.pop(n, None)

@@ -56,9 +56,20 @@ class ImpulseShaper:
         self._delays = tuple(t for _a, t in self.impulses)
         #: Time after which the shaped trajectory is at rest (s).
         self.end_s = base_duration_s + max(self._delays)
+        # at rest before 0 and after end_s: the same sums, computed once
+        self._rest_after = self._sum(self.end_s + 1.0)
+        self._rest_before = self._sum(-1.0)
+        self._after = self.end_s + 1e-9
 
     def __call__(self, t: float) -> tuple[float, float, float]:
         """``(theta_d, theta_d', theta_d'')`` at time *t* (s)."""
+        if t >= self._after:
+            return self._rest_after
+        if t < 0.0:
+            return self._rest_before
+        return self._sum(t)
+
+    def _sum(self, t: float) -> tuple[float, float, float]:
         pos = vel = acc = 0.0
         base = self.base
         for c, d in zip(self._amps, self._delays):

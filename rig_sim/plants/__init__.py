@@ -7,7 +7,7 @@ from typing import Any
 from rig_sim.plants.arm2 import Arm2Params, Arm2Plant
 from rig_sim.plants.sea import SeaParams, SeaPlant
 
-__all__ = ["PLANTS", "make_plant", "params_class"]
+__all__ = ["PLANTS", "make_plant", "params_class", "default_substeps"]
 
 #: name -> (plant class, parameter dataclass)
 PLANTS: dict[str, tuple[type, type]] = {
@@ -33,3 +33,10 @@ def make_plant(name: str, params: Any = None) -> Any:
     if cls is None:
         params_class(name)  # raises with the valid names
     return cls(params if params is not None else pcls())
+
+
+def default_substeps(name: str, period_s: float) -> int:
+    """RK4 sub-steps per SYNC period that keep plant *name*'s step at or below its ``max_step_s``."""
+    import math
+
+    return max(1, math.ceil(period_s / PLANTS[name][0].max_step_s - 1e-9))

@@ -84,6 +84,9 @@ class Arm2Plant:
     name = "arm2"
     node_ids: tuple[int, ...] = (1, 2)
     feedback_role = "joint_position"
+    #: Largest RK4 step by default (s): the arm is smooth; at 1 kHz 1 to 40 sub-steps give the
+    #: same encoder counts (identical traces); 0.5 ms (2 sub-steps) keeps a margin.
+    max_step_s = 5e-4
 
     def __init__(self, params: Arm2Params | None = None) -> None:
         self.params = p = params or Arm2Params()
@@ -135,3 +138,37 @@ class Arm2Plant:
         m11, m12, m22 = self.mass_matrix(q2)
         kinetic = 0.5 * (m11 * v1 * v1 + 2.0 * m12 * v1 * v2 + m22 * v2 * v2)
         return kinetic + self._g1 * (1.0 - math.cos(q1)) + self._g2 * (1.0 - math.cos(q1 + q2))
+
+    def advance(self, x: Sequence[float], u: Sequence[float], dt: float, substeps: int) -> list[float]:
+        """RK4 over *dt* in *substeps* steps with *u* held: the same arithmetic as
+        :func:`rig_sim.integrate.integrate` on :meth:`rhs`, on scalars (several times faster)."""
+        a, b, c, g1, g2, f1, f2 = self._a, self._b, self._c, self._g1, self._g2, self._f1, self._f2
+        sin, cos = math.sin, math.cos
+        u1, u2 = u[0], u[1]
+
+        def acc(q1: float, q2: float, v1: float, v2: float) -> tuple[float, float]:
+            cb = b * cos(q2)
+            m11, m12, m22 = a + 2.0 * cb, c + cb, c
+            bs = b * sin(q2)
+            s12 = g2 * sin(q1 + q2)
+            r1 = u1 + bs * v2 * v1 + bs * (v1 + v2) * v2 - g1 * sin(q1) - s12 - f1 * v1
+            r2 = u2 - bs * v1 * v1 - s12 - f2 * v2
+            det = m11 * m22 - m12 * m12
+            return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+        h = dt / substeps
+        hh, h6 = 0.5 * h, h / 6.0
+        q1, q2, v1, v2 = x[0], x[1], x[2], x[3]
+        for _ in range(substeps):
+            a1, b1 = acc(q1, q2, v1, v2)
+            p1, p2, w1, w2 = q1 + hh * v1, q2 + hh * v2, v1 + hh * a1, v2 + hh * b1
+            a2, b2 = acc(p1, p2, w1, w2)
+            r1, r2, y1, y2 = q1 + hh * w1, q2 + hh * w2, v1 + hh * a2, v2 + hh * b2
+            a3, b3 = acc(r1, r2, y1, y2)
+            s1, s2, z1, z2 = q1 + h * y1, q2 + h * y2, v1 + h * a3, v2 + h * b3
+            a4, b4 = acc(s1, s2, z1, z2)
+            q1, q2, v1, v2 = (q1 + h6 * (v1 + 2.0 * w1 + 2.0 * y1 + z1),
+                              q2 + h6 * (v2 + 2.0 * w2 + 2.0 * y2 + z2),
+                              v1 + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+                              v2 + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4))
+        return [q1, q2, v1, v2]

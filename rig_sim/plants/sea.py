@@ -82,6 +82,10 @@ class SeaPlant:
     node_ids: tuple[int, ...] = (1,)
     #: Feedback frame role each node sends (see :func:`dbc.canopen.names_for_node`).
     feedback_role = "encoders"
+    #: Largest RK4 step by default (s): the smoothed Coulomb term is stiff (h <= 0.16 ms); 0.1 ms
+    #: (10 sub-steps at 1 kHz) reproduces a 40-sub-step reference count for count, 7 or fewer
+    #: sub-steps leave 1-count differences.
+    max_step_s = 1e-4
 
     def __init__(self, params: SeaParams | None = None) -> None:
         self.params = p = params or SeaParams()

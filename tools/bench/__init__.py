@@ -1,8 +1,9 @@
 """``canrig bench``: measurements of the codec, the bus and (later) the closed loop.
 
 Each section is a module with ``measure``, ``to_json`` and ``table``; :func:`run_bench` runs them
-in order and merges their JSON. Sections so far: (d) :mod:`tools.bench.codec` (cantools against
-canrig's codec, per message) and (e) :mod:`tools.bench.load` (worst-case bus load per plant).
+in order and merges their JSON: (d) :mod:`tools.bench.codec` (cantools against canrig's codec, per
+message), (a)-(c) :mod:`tools.bench.closedloop` (raw bus, lockstep closed loop with its breakdown,
+firmware step per law) and (e) :mod:`tools.bench.load` (worst-case bus load per plant).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any
 
 import cantools
 
-from tools.bench import codec, load
+from tools.bench import closedloop, codec, load
 from tools.bench.timing import FULL, QUICK
 
 __all__ = ["BenchResult", "run_bench"]
@@ -53,6 +54,11 @@ def run_bench(quick: bool = False, note: Callable[[str], None] | None = None) ->
     rows = codec.measure(plan)
     result.data.update(codec.to_json(rows))
     result.tables.append(codec.table(rows))
+    if note:
+        note("closed loop: raw bus, lockstep, firmware step per law")
+    loop = closedloop.measure(quick)
+    result.data.update(closedloop.to_json(loop))
+    result.tables.append(closedloop.table(loop))
     if note:
         note("bus load")
     loads = load.measure()
