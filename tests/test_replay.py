@@ -306,3 +306,19 @@ def test_garbage_anywhere_never_raises(tiny, data):
         assert err.startswith(f"canrig: error: {path}:{pos + 1}: ") and err.count("\n") == 1
     else:
         assert out.splitlines()[1].startswith(("IDENTICAL", "DIVERGED"))
+
+
+@pytest.mark.parametrize("topology", [{"rig": "inproc", "bus": "virtual"}, {"rig": "process", "bus": "remote"}],
+                         ids=["inproc-virtual", "process-remote"])
+def test_a_short_real_time_run_replays_identical(tmp_path, topology):
+    """A real-time run (wall-clock deadlines, wall-time stamps) replays identical when it missed no
+    deadline; at 200 Hz a miss is unlikely even on a loaded machine, and if one happens the test says
+    so instead of passing."""
+    out = session.run(resolve(None, {"duration_s": 1.0, "rate_hz": 200.0, "mode": "realtime", **topology}),
+                      tmp_path / "rt")
+    m = out.metrics
+    if m["deadline_misses"] or m["late_commands"]:
+        pytest.skip(f"machine too loaded: {m['deadline_misses']} misses, {m['late_commands']} late commands")
+    report = replay_trace(out.out_dir / "trace.log")
+    assert report.identical, report.divergences[:1]
+    assert report.ticks_compared == m["ticks"] == 200
