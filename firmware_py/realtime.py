@@ -63,6 +63,9 @@ class RealtimeLoop(ControlLoop):
         gc.disable()
 
     def _release(self) -> None:
+        """After the shut-down (so sorting the timings never delays the drives' last SYNC):
+        the statistics, then GC and scheduling back to normal."""
+        self.result.loop = self.statistics()
         gc.enable()
         gc.unfreeze()
         if self.sched_fifo:
@@ -104,7 +107,6 @@ class RealtimeLoop(ControlLoop):
                     raise DriveFault(str(exc)) from None
         finally:
             self.result.deadline_misses = sched.misses + self.missed_feedback
-            self.result.loop = self.statistics()
 
     def statistics(self) -> dict[str, Any]:
         """Loop statistics for ``metrics.json`` (``loop``)."""
