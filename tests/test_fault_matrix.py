@@ -48,3 +48,14 @@ def test_same_seed_same_faults(tmp_path):
     c = run_case(case, tmp_path / "c", seed=2)["metrics"]
     assert a["trace_digest"] == b["trace_digest"] and a["faults_injected"] == b["faults_injected"]
     assert c["trace_digest"] != a["trace_digest"]
+
+
+def test_arm_encoder_spike_is_rejected_and_held(tmp_path):
+    from tools import session
+    from tools.runconfig import resolve
+
+    out = session.run(resolve(None, {"plant": "arm2", "law": "atan", "duration_s": 1.0, "seed": 1,
+                                     "faults": ("spike=0.5:20000@JOINT_POSITION_2",)}), tmp_path / "arm")
+    m = out.metrics
+    assert out.exit_code == 0 and m["faults_injected"] == {"rig:spike": 1}
+    assert m["frames"]["rejected"] == {"implausible": 1} and m["held_ticks"] == 1

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from dbc.configfile import require
-from firmware_py.apps.base import App, JointSpec
+from firmware_py.apps.base import DBC_TORQUE_MAX_NM, App, JointSpec, Plausibility
 from firmware_py.errors import StartupRefused
 from firmware_py.estimate import PseudoVelocityFilter, PseudoVelocityParams
 from firmware_py.feedback import UnwrappedAngle
@@ -28,7 +28,6 @@ from firmware_py.plan.reference import ArmReference, ArmReferenceParams
 
 __all__ = ["Arm2Task", "Arm2App", "ARM2_LAWS"]
 
-_DBC_TORQUE_MAX = 327.67
 
 
 @dataclass(frozen=True)
@@ -47,6 +46,8 @@ class Arm2Task:
     viscous_nm_s_per_rad: tuple[float, ...] = (2.5, 0.2)
     #: Joint encoder counts per turn (must match the drives).
     counts_per_rev: int = 131_072
+    #: Plausibility: a sample implying a faster joint motion is rejected (rad/s).
+    max_speed_rad_s: float = 20.0
     #: The limiter's symmetric limits per joint (Nm): the drives' 120 and 20 Nm.
     torque_limit_nm: tuple[float, ...] = (120.0, 20.0)
     #: Reading of eq. 4 for the pre-flight check (see firmware_py.laws.torque_bound).
@@ -58,8 +59,9 @@ class Arm2Task:
             require(len(v) == 2, key, list(v), "must have one value per joint (2)")
         require(self.base_inertia_kg_m2 > 0, "base_inertia_kg_m2", self.base_inertia_kg_m2, "must be > 0")
         require(self.distal_inertia_kg_m2 > 0, "distal_inertia_kg_m2", self.distal_inertia_kg_m2, "must be > 0")
-        require(all(0 < x <= _DBC_TORQUE_MAX for x in self.torque_limit_nm), "torque_limit_nm",
-                list(self.torque_limit_nm), f"every value must be in (0, {_DBC_TORQUE_MAX}] (TORQUE_COMMAND range)")
+        require(all(0 < x <= DBC_TORQUE_MAX_NM for x in self.torque_limit_nm), "torque_limit_nm",
+                list(self.torque_limit_nm), f"every value must be in (0, {DBC_TORQUE_MAX_NM:g}] (TORQUE_COMMAND range)")
+        require(self.max_speed_rad_s > 0, "max_speed_rad_s", self.max_speed_rad_s, "must be > 0")
         require(0 < self.counts_per_rev <= 1 << 24, "counts_per_rev", self.counts_per_rev,
                 "must be in (0, 16777216] (24-bit JOINT_POSITION position)")
 
@@ -112,6 +114,7 @@ class Arm2App(App):
         self.limiters = tuple(TorqueLimiter(lim) for lim in task.torque_limit_nm)
         self.angles = tuple(UnwrappedAngle(task.counts_per_rev, task.counts_per_rev, signed_raw=False)
                             for _ in self.node_ids)
+        self.plausibility = Plausibility(task.max_speed_rad_s, period_s)
         self.joints = tuple(JointSpec(
             name=f"joint{i}", node=i, target_rad=None, motion_end_s=None,
             position_col=f"q{i}_rad", reference_col=f"q{i}_ref_rad", demand_col=f"tau{i}_demand_nm",
@@ -127,6 +130,7 @@ class Arm2App(App):
             lim.reset()
         for a in self.angles:
             a.reset()
+        self.plausibility.reset()
 
     def violations(self) -> list[str]:
         """Joints whose a-priori bound exceeds the limit, one sentence each (empty: none)."""
@@ -163,7 +167,11 @@ class Arm2App(App):
         }}
 
     def tick(self, k: int, t_s: float, feedback: dict[int, tuple]) -> tuple[list[float], tuple]:
-        q = [a.update(int(feedback[n][0])) for a, n in zip(self.angles, self.node_ids)]
+        q = [a.peek(int(feedback[n][0])) for a, n in zip(self.angles, self.node_ids)]
+        self.plausibility.check(k, tuple(q), ("joint 1", "joint 2"))
+        for a in self.angles:
+            a.commit()
+        self.plausibility.accept(k, tuple(q))
         qd, qd_dot, qd_ddot = self.reference(t_s)
         e = [qd[0] - q[0], qd[1] - q[1]]
         xi = self.filter.update(e)

@@ -5,9 +5,52 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
+from dbc import message
+from dbc.errors import FrameError
 from firmware_py.limit import TorqueLimiter
 
-__all__ = ["JointSpec", "App"]
+__all__ = ["JointSpec", "App", "Plausibility", "DBC_TORQUE_MAX_NM"]
+
+#: The largest torque a TORQUE_COMMAND frame can carry (Nm), from the DBC.
+DBC_TORQUE_MAX_NM = float(message("TORQUE_COMMAND_1").get_signal_by_name("target_torque").maximum)
+
+
+class Plausibility:
+    """Rejects a sample no physical motion explains: a position that moved faster than
+    *max_speed_rad_s* since the last accepted sample.
+
+    :param max_speed_rad_s: fastest credible motion of any measured axis (rad/s).
+    :param period_s: control period (s).
+    """
+
+    def __init__(self, max_speed_rad_s: float, period_s: float) -> None:
+        self.max_speed_rad_s = max_speed_rad_s
+        self.period_s = period_s
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the last accepted sample."""
+        self._last_k: int | None = None
+        self._last: tuple[float, ...] = ()
+
+    def check(self, k: int, positions: tuple[float, ...], names: tuple[str, ...]) -> int:
+        """Periods since the last accepted sample (1 for the first one).
+
+        :raises FrameError: ``implausible``, naming the axis, its motion and the limit.
+        """
+        if self._last_k is None:
+            return 1
+        elapsed = k - self._last_k
+        step = self.max_speed_rad_s * elapsed * self.period_s
+        for name, p, q in zip(names, positions, self._last):
+            if abs(p - q) > step:
+                raise FrameError("implausible", f"tick {k}: {name} moved {p - q:+.4f} rad in {elapsed} period(s) "
+                                 f"(limit {self.max_speed_rad_s:g} rad/s)")
+        return elapsed
+
+    def accept(self, k: int, positions: tuple[float, ...]) -> None:
+        """Remember the sample of tick *k* as the last accepted one."""
+        self._last_k, self._last = k, positions
 
 
 @dataclass(frozen=True)

@@ -23,8 +23,7 @@ import math
 from dataclasses import dataclass
 
 from dbc.configfile import require
-from dbc.errors import FrameError
-from firmware_py.apps.base import App, JointSpec
+from firmware_py.apps.base import DBC_TORQUE_MAX_NM, App, JointSpec, Plausibility
 from firmware_py.estimate import BackwardDifference
 from firmware_py.feedback import UnwrappedAngle
 from firmware_py.limit import TorqueLimiter
@@ -38,7 +37,6 @@ from firmware_py.plan.zvdd import ZvddParams, zvdd_impulses
 __all__ = ["SeaTask", "SeaApp", "SEA_LAWS", "SET_POINT_WINDOW_S"]
 
 #: Torque range of TORQUE_COMMAND_n in the DBC (Nm).
-_DBC_TORQUE_MAX = 327.67
 
 
 @dataclass(frozen=True)
@@ -66,8 +64,8 @@ class SeaTask:
         require(self.gravity_nm >= 0, "gravity_nm", self.gravity_nm, "must be >= 0")
         require(self.motor_counts_per_rev > 0, "motor_counts_per_rev", self.motor_counts_per_rev, "must be > 0")
         require(self.link_counts_per_rev > 0, "link_counts_per_rev", self.link_counts_per_rev, "must be > 0")
-        require(0 < self.torque_limit_nm <= _DBC_TORQUE_MAX, "torque_limit_nm", self.torque_limit_nm,
-                f"must be in (0, {_DBC_TORQUE_MAX}] (range of TORQUE_COMMAND target_torque)")
+        require(0 < self.torque_limit_nm <= DBC_TORQUE_MAX_NM, "torque_limit_nm", self.torque_limit_nm,
+                f"must be in (0, {DBC_TORQUE_MAX_NM:g}] (range of TORQUE_COMMAND target_torque)")
         require(self.max_speed_rad_s > 0, "max_speed_rad_s", self.max_speed_rad_s, "must be > 0")
 
     @property
@@ -146,6 +144,7 @@ class SeaApp(App):
         self.motor = UnwrappedAngle(task.motor_counts_per_rev, 1 << 32, signed_raw=True)
         self.link = UnwrappedAngle(task.link_counts_per_rev, task.link_counts_per_rev, signed_raw=False)
         self.estimator = BackwardDifference(2, period_s)
+        self.plausibility = Plausibility(task.max_speed_rad_s, period_s)
         self.joints = (JointSpec(
             name="link", node=1, target_rad=task.target_rad, motion_end_s=motion_end,
             position_col="q_rad", reference_col="q_target_rad", demand_col="tau_demand_nm",
@@ -165,8 +164,7 @@ class SeaApp(App):
         self.estimator.reset()
         self.ticks_done = 0
         self.planner: ImpulseShaper | ConstantReference | None = None
-        self._last_k: int | None = None
-        self._last_pos = (0.0, 0.0)
+        self.plausibility.reset()
 
     def _make_planner(self, theta0: float) -> ImpulseShaper | ConstantReference:
         if self._impulses is None:
@@ -190,17 +188,10 @@ class SeaApp(App):
         motor_raw, load_raw = feedback[1][0], feedback[1][1]
         theta = self.motor.peek(int(motor_raw))
         q = self.link.peek(int(load_raw))
-        elapsed = 1
-        if self._last_k is not None:
-            elapsed = k - self._last_k
-            step = self.task.max_speed_rad_s * elapsed * self.period_s
-            if abs(theta - self._last_pos[0]) > step or abs(q - self._last_pos[1]) > step:
-                raise FrameError("implausible", f"tick {k}: motor moved {theta - self._last_pos[0]:+.4f} rad, "
-                                 f"link {q - self._last_pos[1]:+.4f} rad in {elapsed} period(s) "
-                                 f"(limit {self.task.max_speed_rad_s:g} rad/s)")
+        elapsed = self.plausibility.check(k, (theta, q), ("motor", "link"))
         self.motor.commit()
         self.link.commit()
-        self._last_k, self._last_pos = k, (theta, q)
+        self.plausibility.accept(k, (theta, q))
         if self.planner is None:
             self.planner = self._make_planner(theta)
         theta_dot, q_dot = self.estimator.update([theta, q], elapsed)
