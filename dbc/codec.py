@@ -20,6 +20,8 @@ backends:
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from functools import lru_cache
 
 import cantools
@@ -64,13 +66,30 @@ class Codec:
         return self.by_name[name]
 
 
-def get_codec(backend: str = "compiled") -> Codec:
+_default_backend = ["compiled"]
+
+
+def get_codec(backend: str | None = None) -> Codec:
     """The codec of the canonical DBC (built once per backend: ``get_codec() is get_codec("compiled")``).
 
-    :param backend: ``compiled`` (the hot path), ``bits`` or ``cantools`` (the reference).
+    :param backend: ``compiled`` (the hot path), ``bits`` or ``cantools`` (the reference);
+        ``None``: the default, ``compiled`` unless :func:`default_backend` says otherwise.
     :raises ValueError: for an unknown backend.
     """
-    return _cached_codec(backend)
+    return _cached_codec(backend or _default_backend[0])
+
+
+@contextmanager
+def default_backend(backend: str) -> Iterator[None]:
+    """Within the block, :func:`get_codec` without an argument returns *backend* (for benchmarks
+    that measure what the compiled codec saves: objects built inside keep that codec)."""
+    previous = _default_backend[0]
+    _cached_codec(backend)  # validate now
+    _default_backend[0] = backend
+    try:
+        yield
+    finally:
+        _default_backend[0] = previous
 
 
 @lru_cache(maxsize=None)

@@ -75,8 +75,9 @@ class RigNode:
         #: Every fault: ``time_s`` (rig time), ``node``, ``code``, ``reason``, ``periods_to_zero_torque``.
         self.faults: list[dict[str, Any]] = []
         self.substeps = setup.rig.substeps or default_substeps(setup.plant, self.period_s)
-        #: A plant's own unrolled RK4 (identical arithmetic, faster), if it has one.
-        self._advance = getattr(self.plant, "advance", None)
+        #: A plant's own unrolled RK4 (identical arithmetic, faster), if it has one; ``None``: the
+        #: generic :func:`~rig_sim.integrate.integrate` on ``plant.rhs``.
+        self.advance = getattr(self.plant, "advance", None)
         self._noise = setup.rig.encoder_noise_counts
         self._status_every = setup.rig.status_every
         self._heartbeat_every = setup.rig.heartbeat_every
@@ -149,8 +150,8 @@ class RigNode:
                 self.duplicate_syncs += 1
                 return []
             u = [self.drives[n].torque_nm for n in self.plant.node_ids]
-            if self._advance is not None:
-                self.x = self._advance(self.x, u, elapsed * self.period_s, elapsed * self.substeps)
+            if self.advance is not None:
+                self.x = self.advance(self.x, u, elapsed * self.period_s, elapsed * self.substeps)
             else:
                 self.x = integrate(self.plant.rhs, self.t, self.x, u, elapsed * self.period_s,
                                    elapsed * self.substeps)

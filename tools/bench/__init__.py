@@ -17,7 +17,7 @@ from typing import Any
 
 import cantools
 
-from tools.bench import closedloop, codec, load
+from tools.bench import ablation, closedloop, codec, load
 from tools.bench.timing import FULL, QUICK
 
 __all__ = ["BenchResult", "run_bench"]
@@ -59,6 +59,11 @@ def run_bench(quick: bool = False, note: Callable[[str], None] | None = None) ->
     loop = closedloop.measure(quick)
     result.data.update(closedloop.to_json(loop))
     result.tables.append(closedloop.table(loop))
+    if note:
+        note("what each optimisation buys")
+    abl = ablation.measure(quick)
+    result.data.update(ablation.to_json(abl))
+    result.tables.append(ablation.table(abl))
     if note:
         note("bus load")
     loads = load.measure()

@@ -99,8 +99,12 @@ def _raw_bus_tick_s(plant: str, ticks: int) -> float:
         rig.shutdown()
 
 
-def _lockstep_tick_s(plant: str, law: str, ticks: int) -> float:
-    """Seconds per tick of a full lockstep run (start-up and shut-down excluded)."""
+def _lockstep_tick_s(plant: str, law: str, ticks: int, generic_physics: bool = False) -> float:
+    """Seconds per tick of a full lockstep run (start-up and shut-down excluded).
+
+    :param generic_physics: integrate with the generic RK4 on ``plant.rhs`` at 10 sub-steps (what
+        the rig did before the plants' unrolled RK4 and per-plant step), to measure what they buy.
+    """
     r = resolve(None, {"plant": plant, "law": law, "duration_s": ticks / 1000.0})
     ch = f"bench-{uuid.uuid4().hex[:8]}"
     ctrl, rig_bus = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
@@ -108,7 +112,10 @@ def _lockstep_tick_s(plant: str, law: str, ticks: int) -> float:
         rec = TraceRecorder(None, Path(tmp) / "trace.log", sim_period_s=r.run.period_s)
         try:
             app = build_app(r.controller)
-            rig = RigService(rig_bus, RigNode(r.rig))
+            node = RigNode(r.rig)
+            if generic_physics:
+                node.advance, node.substeps = None, 10
+            rig = RigService(rig_bus, node)
             rig.start()
             marks: dict[int, float] = {}
             loop = LockstepLoop(ctrl, app, rate_hz=r.run.rate_hz, ticks=r.run.ticks, params=r.controller.controller,

@@ -15,15 +15,20 @@ DESCRIPTION = """\
 Measure, side by side in one run:
   (d) encode and decode of every DBC message with cantools and with canrig's compiled codec
       (us per frame, best of N perf_counter_ns loops, measured round-robin; ratio = cantools/canrig);
+  (a) the raw python-can virtual bus cost of exactly one tick's frames, per plant;
+  (b) the full lockstep closed loop (sea/rise-fir, arm2/atan) in ticks/s, broken down into bus,
+      codec, firmware step, physics and the rest; (b') the same with each optimisation undone;
+  (c) the firmware step (estimate -> plan -> law -> limit) of every law, us per tick;
   (e) the worst-case bus load (bit stuffing included) of each plant's frame schedule at 1 kHz on
       1 Mbit/s, computed from the DBC.
-Prints a table; --json FILE writes the numbers (codec_speedup, bus_load_pct, ...).
---quick takes a few seconds, the full bench well under a minute.
+Prints tables; --json FILE writes the numbers (lockstep_ticks_per_s, raw_bus_ticks_per_s,
+firmware_step_us, codec_speedup, bus_load_pct, ...). Nothing is asserted: the numbers move with
+the load on the machine. --quick takes about 10 s, the full bench about a minute.
 """
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("bench", help="benchmark the codec and budget the bus load", description=DESCRIPTION,
+    p = subparsers.add_parser("bench", help="benchmark codec, bus, closed loop and firmware step; budget the bus load", description=DESCRIPTION,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON to FILE")
     p.add_argument("--quick", action="store_true", help="fewer and shorter repeats (noisier)")
