@@ -18,10 +18,8 @@ is reported in :class:`LoopResult`.
 from __future__ import annotations
 
 import time
-from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Protocol
 
 import can
 
@@ -34,6 +32,7 @@ from firmware_py.config import ControllerParams
 from firmware_py.decode import FeedbackFrames
 from firmware_py.encode import CommandFrames
 from firmware_py.errors import DriveFault, StartupRefused, WatchdogTimeout
+from firmware_py.result import LoopResult
 from firmware_py.supervisor import Phase, Supervisor
 
 __all__ = ["FrameSink", "LoopResult", "ControlLoop", "LockstepLoop", "BOOT_MODES"]
@@ -50,35 +49,6 @@ class FrameSink(Protocol):
 
     def service(self, budget_s: float) -> None:
         """Housekeeping that fits in *budget_s* seconds (called while the loop waits)."""
-
-
-@dataclass
-class LoopResult:
-    """What a run did, for metrics and the run folder."""
-
-    ticks: int = 0
-    rows: list[tuple] = field(default_factory=list)
-    columns: tuple[str, ...] = ()
-    frames_sent: Counter = field(default_factory=Counter)
-    frames_received: Counter = field(default_factory=Counter)
-    frames_rejected: Counter = field(default_factory=Counter)
-    #: Frames not addressed to the controller (its own echo, other nodes' traffic).
-    frames_ignored: int = 0
-    faults: list[dict[str, Any]] = field(default_factory=list)
-    deadline_misses: int = 0
-    #: Ticks without the feedback frame of every node.
-    missing_feedback: int = 0
-    #: Ticks on which the last command was held (missing or rejected feedback).
-    held_ticks: int = 0
-    interrupted: bool = False
-    refused: str | None = None
-    #: Real-time statistics (``lateness_us``, ``compute_us``, ``roundtrip_us``, ...); ``None`` in lockstep.
-    loop: dict[str, Any] | None = None
-
-    @property
-    def faulted(self) -> bool:
-        """The run ended on a fault (or was refused before it started)."""
-        return bool(self.faults) or self.refused is not None
 
 
 class ControlLoop:

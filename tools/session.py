@@ -182,10 +182,12 @@ def _run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None]
             if not realtime:
                 pump = inproc.pump
 
-                def idle() -> int | None:
+                def pump_and_checkpoint() -> int | None:
                     handled = pump()
                     guard.checkpoint()
                     return handled
+
+                idle = pump_and_checkpoint
         elif run_p.rig == "process":
             rig_metrics_file = _start_rig_process(resolved, children, spec, out_dir)
         common: dict[str, Any] = dict(
