@@ -16,7 +16,6 @@ import uuid
 from pathlib import Path
 
 import can
-import pytest
 
 from dbc import DBC_PATH, load_database
 from tools import session
