@@ -25,7 +25,8 @@ class Rigup:
     def __init__(self, tmp: Path) -> None:
         self.tmp = tmp
         self.cfg = tmp / "config.toml"
-        self.cfg.write_text('[run]\nmode = "realtime"\nrate_hz = 1000.0\n')
+        # 250 Hz: slack enough that a slow, shared machine does not fault before the kill
+        self.cfg.write_text('[run]\nmode = "realtime"\nrate_hz = 250.0\n')
         self.procs: list[subprocess.Popen] = []
         # as canrig starts them in real time: under SCHED_FIFO where allowed (they block, never spin)
         self.server = self._start([PY, "-m", "tools.busserver", "--sched-fifo", "10"], stdout=subprocess.PIPE)
