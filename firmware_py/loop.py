@@ -28,6 +28,7 @@ from dbc.codec import get_codec
 from dbc.e2e import sync_counter
 from dbc.errors import FrameError
 from firmware_py.apps.base import App
+from firmware_py.busio import BusIO
 from firmware_py.config import ControllerParams
 from firmware_py.decode import FeedbackFrames
 from firmware_py.encode import CommandFrames
@@ -92,6 +93,7 @@ class ControlLoop:
         if boot not in BOOT_MODES:
             raise ValueError(f"boot = {boot!r}: must be one of {BOOT_MODES}")
         self.bus = bus
+        self.io = BusIO(bus)
         self.app = app
         self.period_s = 1.0 / rate_hz
         self.ticks = ticks
@@ -122,10 +124,10 @@ class ControlLoop:
     def _send(self, *msgs: can.Message) -> None:
         """Send *msgs* back to back, after taking in what has already arrived: the sink then sees
         every frame in bus order."""
-        recv, dispatch = self.bus.recv, self._dispatch
+        recv, dispatch = self.io.recv, self._dispatch
         while (pending := recv(0.0)) is not None:
             dispatch(pending)
-        send, sent, names, sink = self.bus.send, self.result.frames_sent, self._names, self.sink
+        send, sent, names, sink = self.io.send, self.result.frames_sent, self._names, self.sink
         for msg in msgs:
             send(msg)
             sent[names[msg.arbitration_id]] += 1
@@ -163,7 +165,7 @@ class ControlLoop:
 
     def _pump_until(self, done: Callable[[], bool], deadline: float) -> bool:
         """Receive and dispatch frames until *done()* or the clock passes *deadline*."""
-        idle, recv, dispatch, clock = self.idle, self.bus.recv, self._dispatch, self.clock
+        idle, recv, dispatch, clock = self.idle, self.io.recv, self._dispatch, self.clock
         if idle is not None:
             while not done():
                 handled = idle()

@@ -16,6 +16,7 @@ import uuid
 from pathlib import Path
 
 import can
+from helpers import sigint_default
 
 from dbc import DBC_PATH, load_database
 from tools import session
@@ -110,7 +111,8 @@ def test_can_logger_on_a_remote_bus_records_what_canrig_records(tmp_path):
         procs.append(server)
         _wait_for_port(port, server)
         logger = subprocess.Popen([py, "-m", "can.logger", "-i", "remote", "-c", url, "-f", str(log)],
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                  preexec_fn=sigint_default)
         procs.append(logger)
         for line in logger.stdout:  # "Connected to RemoteBus ...", then "Can Logger (Started on ...)"
             if line.startswith("Can Logger"):

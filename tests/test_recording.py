@@ -12,6 +12,7 @@ import time
 
 import can
 import pytest
+from helpers import sigint_default
 
 from tools.cli.main import main
 from tools.interrupts import InterruptGuard
@@ -64,6 +65,7 @@ def _sigint() -> None:
 
 
 def test_guard_holds_sigint_until_a_checkpoint():
+    before = signal.getsignal(signal.SIGINT)
     with InterruptGuard() as guard:
         guard.checkpoint()  # the run has safe points: arm
         _sigint()
@@ -73,7 +75,7 @@ def test_guard_holds_sigint_until_a_checkpoint():
         _sigint()  # after delivery: counted, never raised again
         guard.checkpoint()
         assert guard.received == 2
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before  # the handler the guard found is back
 
 
 def test_guard_raises_an_undelivered_interrupt_on_exit_and_a_second_one_at_once():
@@ -95,7 +97,8 @@ def test_guard_raises_an_undelivered_interrupt_on_exit_and_a_second_one_at_once(
 def _interrupt_a_run(tmp_path, signals: int):
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "tools.cli.main", "run", "--duration", "60", "--out", str(out),
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_default)
     try:
         deadline = time.monotonic() + 120
         while not ((out / "trace.log").exists() and (out / "trace.log").stat().st_size > 0):

@@ -15,6 +15,7 @@ import time
 
 import can
 import pytest
+from helpers import sigint_default
 
 from tools import session
 from tools.buses import socketcan_unavailable
@@ -80,7 +81,7 @@ def test_rig_process_refuses_virtual_bus():
 def test_sigint_to_demo_leaves_no_child_and_a_readable_trace(tmp_path):
     out = tmp_path / "demo"
     proc = subprocess.Popen([sys.executable, "-m", "tools.cli.main", "demo", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=sigint_default)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not (out / "trace.log").exists():
         time.sleep(0.1)

@@ -1,0 +1,48 @@
+"""The loop's view of a python-can bus: send and receive, with any transport failure raised as
+python-can's own :class:`can.CanOperationError`.
+
+Transports raise what they raise when the link dies (python-can-remote's websocket raises its own
+``WebsocketClosed``, sockets raise ``OSError``); the loop must tell a dead bus from a bug in a law,
+so everything a bus call raises, except python-can's errors and ``KeyboardInterrupt``, becomes a
+``CanOperationError`` naming the original.
+"""
+
+from __future__ import annotations
+
+import can
+
+__all__ = ["BusIO"]
+
+
+class BusIO:
+    """``send``/``recv`` of *bus*, failures normalised to :class:`can.CanError`."""
+
+    __slots__ = ("_send", "_recv")
+
+    def __init__(self, bus: can.BusABC) -> None:
+        self._send = bus.send
+        self._recv = bus.recv
+
+    def send(self, msg: can.Message) -> None:
+        """Transmit *msg*.
+
+        :raises can.CanError: if the bus cannot send (whatever the transport raised).
+        """
+        try:
+            self._send(msg)
+        except can.CanError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - any transport failure is a bus failure
+            raise can.CanOperationError(f"send failed: {type(exc).__name__}: {exc}") from exc
+
+    def recv(self, timeout: float | None) -> can.Message | None:
+        """The next frame, or ``None`` after *timeout* seconds.
+
+        :raises can.CanError: if the bus cannot receive (whatever the transport raised).
+        """
+        try:
+            return self._recv(timeout)
+        except can.CanError:
+            raise
+        except Exception as exc:  # noqa: BLE001
+            raise can.CanOperationError(f"receive failed: {type(exc).__name__}: {exc}") from exc
