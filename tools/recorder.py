@@ -4,8 +4,8 @@ writers — what ``candump`` on the controller's interface would record.
 The controller loop reports each frame it sends or receives (:meth:`TraceRecorder.on_frame`); the
 causal structure of the protocol (the rig answers a SYNC with its frames, encoder frame last, and
 the controller sends its command only after that) makes this order the bus order, so the trace
-is the same whichever transport carried it. The recorder can also listen on a bus of its own
-(:meth:`drain`), as a third node would.
+is the same whichever transport carried it. A third node that listens (``python -m can.logger``)
+records the same frames.
 
 Lockstep traces are stamped with simulated time (SYNC count x period), so they plot on the
 experiment's time axis; real-time traces with wall time since the recorder started. In real time
@@ -105,10 +105,8 @@ def digest_frames(frames: Iterable[can.Message]) -> str:
 class TraceRecorder:
     """Record frames into *path*.
 
-    :param bus: a listen-only connection for :meth:`drain` (``None`` when fed by the loop).
     :param path: trace file; the writer is chosen by extension (``.log`` candump, ``.asc``, ``.blf``,
         ``.csv``; ``.gz`` after a text format compresses it) through :func:`can.Logger`.
-    :param tx_ids: ids sent by the controller (written as ``T``) for frames from :meth:`drain`.
     :param sim_period_s: stamp frames with simulated time (SYNC count x period) if given, else
         wall time since the recorder started.
     :param deferred: buffer frames and write them in :meth:`service` / :meth:`close`.
@@ -116,9 +114,8 @@ class TraceRecorder:
     :raises ValueError: for a suffix that is not a trace format (see :func:`trace_format`).
     """
 
-    def __init__(self, bus: can.BusABC | None, path: str | Path, *, tx_ids: Iterable[int] = (),
-                 sim_period_s: float | None = None, deferred: bool = False, channel: str = "canrig") -> None:
-        self.bus = bus
+    def __init__(self, path: str | Path, *, sim_period_s: float | None = None, deferred: bool = False,
+                 channel: str = "canrig") -> None:
         self.path = Path(path)
         self.format = trace_format(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -131,7 +128,6 @@ class TraceRecorder:
             self.writer = _TEXT_WRITERS[self.format[:-3]](text)
         else:
             self.writer = can.Logger(str(self.path))
-        self.tx_ids = frozenset(tx_ids)
         self.sim_period_s = sim_period_s
         self.deferred = deferred
         self.channel = channel
@@ -195,27 +191,10 @@ class TraceRecorder:
                 break
         del pending[:i]
 
-    def record(self, msg: can.Message) -> None:
-        """Write one frame heard on :attr:`bus` (direction from :attr:`tx_ids`)."""
-        self.on_frame(msg, msg.arbitration_id in self.tx_ids)
-
-    def drain(self) -> int:
-        """Record every frame already queued on :attr:`bus`, without blocking; returns how many."""
-        n = 0
-        recv = self.bus.recv
-        while True:
-            msg = recv(0.0)
-            if msg is None:
-                return n
-            self.record(msg)
-            n += 1
-
     def close(self) -> None:
-        """Write what is buffered (and queued on the bus) and flush the file (idempotent)."""
+        """Write what is buffered and flush the file (idempotent)."""
         if self._closed:
             return
-        if self.bus is not None:
-            self.drain()
         for msg in self._pending:
             self._write(msg)
         self._pending.clear()

@@ -174,7 +174,7 @@ def _run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None]
                                                  period_s=run_p.period_s)
             buses[-1] = ctrl_bus
         app = build_app(resolved.controller)
-        recorder = TraceRecorder(None, trace_file, deferred=realtime,
+        recorder = TraceRecorder(trace_file, deferred=realtime,
                                  sim_period_s=None if realtime else run_p.period_s)
         idle = None
         if run_p.rig == "inproc":

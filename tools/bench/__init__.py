@@ -49,25 +49,17 @@ def run_bench(quick: bool = False, note: Callable[[str], None] | None = None) ->
         "python": sys.version.split()[0], "cantools": cantools.__version__,
         "machine": f"{platform.machine()} {platform.system()} {platform.release()}",
     }
-    if note:
-        note("codec: cantools vs canrig, every message")
-    rows = codec.measure(plan)
-    result.data.update(codec.to_json(rows))
-    result.tables.append(codec.table(rows))
-    if note:
-        note("closed loop: raw bus, lockstep, firmware step per law")
-    loop = closedloop.measure(quick)
-    result.data.update(closedloop.to_json(loop))
-    result.tables.append(closedloop.table(loop))
-    if note:
-        note("what each optimisation buys")
-    abl = ablation.measure(quick)
-    result.data.update(ablation.to_json(abl))
-    result.tables.append(ablation.table(abl))
-    if note:
-        note("bus load")
-    loads = load.measure()
-    result.data.update(load.to_json(loads))
-    result.tables.append(load.table(loads))
+    sections = (
+        ("codec: cantools vs canrig, every message", codec, lambda: codec.measure(plan)),
+        ("closed loop: raw bus, lockstep, firmware step per law", closedloop, lambda: closedloop.measure(quick)),
+        ("what each optimisation buys", ablation, lambda: ablation.measure(quick)),
+        ("bus load", load, load.measure),
+    )
+    for label, section, measure in sections:
+        if note:
+            note(label)
+        measured = measure()
+        result.data.update(section.to_json(measured))
+        result.tables.append(section.table(measured))
     result.data["bench"]["elapsed_s"] = round(time.perf_counter() - t0, 2)
     return result

@@ -109,7 +109,7 @@ def _lockstep_tick_s(plant: str, law: str, ticks: int, generic_physics: bool = F
     ch = f"bench-{uuid.uuid4().hex[:8]}"
     ctrl, rig_bus = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
     with tempfile.TemporaryDirectory() as tmp:
-        rec = TraceRecorder(None, Path(tmp) / "trace.log", sim_period_s=r.run.period_s)
+        rec = TraceRecorder(Path(tmp) / "trace.log", sim_period_s=r.run.period_s)
         try:
             app = build_app(r.controller)
             node = RigNode(r.rig)
