@@ -1,16 +1,21 @@
-# canrig: `make demo` and `make test` set up their own virtual environment.
+# canrig: `make demo`, `make test`, `make lint` and `make docs` set up their own virtual environment.
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.canrig-installed
+# mypy reads the sources through the canrig namespace: a tree of links, canrig/<folder> -> <folder>
+TYPECHECK := $(VENV)/typecheck
+FOLDERS   := dbc firmware_py rig_sim runtime tools
 
-.PHONY: demo test venv clean
+.PHONY: demo test test-socketcan lint format venv docs results clean mutate
+
+DOCSTAMP := $(VENV)/.canrig-docs-installed
 
 venv: $(STAMP)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,lint]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -19,5 +24,40 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# the tests marked socketcan, in a VM with vcan0/vcan1 (installs QEMU, a kernel and virtme-ng if missing)
+test-socketcan: $(STAMP)
+	$(PY) -m canrig.tools.socketcan_vm
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	@mkdir -p $(TYPECHECK)/canrig
+	@for d in $(FOLDERS); do ln -sfn $(CURDIR)/$$d $(TYPECHECK)/canrig/$$d; done
+	cd $(TYPECHECK) && $(CURDIR)/$(VENV)/bin/mypy --config-file $(CURDIR)/pyproject.toml -p canrig
+
+# mutation testing (slow, not in CI): one module at a time under nice -n 19; MODULES="firmware_py.limit ..."
+mutate: $(STAMP)
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,mutate]'
+	$(PY) tests/mutation/run.py $(MODULES)
+
+format: $(STAMP)
+	$(VENV)/bin/ruff check --fix .
+	$(VENV)/bin/ruff format .
+
+# The documentation site: HTML in docs/_build/html (open docs/_build/html/index.html). Any Sphinx
+# warning fails the build (-W --keep-going lists them all first).
+$(DOCSTAMP): $(STAMP) pyproject.toml
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,lint,docs]'
+	touch $(DOCSTAMP)
+
+docs: $(DOCSTAMP)
+	$(VENV)/bin/sphinx-build -b html -W --keep-going -q docs docs/_build/html
+	@echo "docs: docs/_build/html/index.html"
+
+# The results pages (docs/results/): runs `canrig report` and `canrig bench` and renders their
+# output; slow (about a minute on a quiet machine), so `make docs` only reads what this committed.
+results: $(STAMP)
+	nice -n 10 $(PY) docs/_tools/results.py
+
 clean:
-	rm -rf $(VENV) runs .pytest_cache .hypothesis
+	rm -rf $(VENV) runs mutants .pytest_cache .hypothesis .mypy_cache docs/_build

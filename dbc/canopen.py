@@ -1,27 +1,34 @@
 """CiA 301 / CiA 402 vocabulary of the contract.
 
-Command and state *values* come from the DBC's value tables, so the DBC stays the single source of
-truth; what a value table cannot express (the statusword's bit meanings, CiA 402 state decoding)
-is defined here from the standard.
+The command and state *values* are the standards' (CiA 301 NMT and EMCY, CiA 402 controlword), so
+they are written here as enums, and the DBC's value tables say the same for the tools that read
+the DBC (cantools, a bus analyser). :func:`check_vocabulary` holds the two together: it runs when
+the DBC is loaded (:func:`canrig.dbc.load_database`), and a value table that disagrees with the
+standard's value is a :class:`~canrig.dbc.errors.ContractError` naming the file, the message and the
+signal. Nothing here reads the DBC at import time, so a broken DBC is an error line, not a
+traceback. What a value table cannot express (the statusword's bit meanings, CiA 402 state
+decoding) is defined here too.
 """
 
 from __future__ import annotations
 
 import enum
+from pathlib import Path
+from typing import Any
 
-from dbc import choices
+from canrig.dbc.errors import ContractError
 
 __all__ = [
     "CONTROLLER_NODE_ID",
     "DRIVE_NODE_IDS",
     "NMT",
-    "NmtState",
     "Controlword",
-    "PowerState",
     "EmcyCode",
+    "NmtState",
+    "PowerState",
     "StatusBits",
-    "power_state",
     "names_for_node",
+    "power_state",
 ]
 
 #: Heartbeat node id of the controller (HEARTBEAT_CONTROLLER = 0x700 + 0x7F).
@@ -29,17 +36,85 @@ CONTROLLER_NODE_ID = 0x7F
 #: Drive node ids the DBC defines.
 DRIVE_NODE_IDS = (1, 2)
 
-NMT = enum.IntEnum("NMT", choices("NMT", "command"))
-NMT.__doc__ = "NMT command specifiers (CiA 301), from the DBC value table of NMT.command."
 
-NmtState = enum.IntEnum("NmtState", choices("HEARTBEAT_1", "nmt_state"))
-NmtState.__doc__ = "NMT states reported in heartbeats, from the DBC."
+class NMT(enum.IntEnum):
+    """NMT command specifiers (CiA 301), the DBC value table of ``NMT.command``."""
 
-Controlword = enum.IntEnum("Controlword", choices("CONTROLWORD_1", "controlword"))
-Controlword.__doc__ = "CiA 402 controlword commands (low byte), from the DBC."
+    start = 0x01
+    stop = 0x02
+    enter_pre_operational = 0x80
+    reset_node = 0x81
+    reset_communication = 0x82
 
-EmcyCode = enum.IntEnum("EmcyCode", choices("EMCY_1", "error_code"))
-EmcyCode.__doc__ = "Emergency error codes (CiA 301) the rig uses, from the DBC."
+
+class NmtState(enum.IntEnum):
+    """NMT states reported in heartbeats (CiA 301), the value table of ``HEARTBEAT_n.nmt_state``."""
+
+    boot_up = 0x00
+    stopped = 0x04
+    operational = 0x05
+    pre_operational = 0x7F
+
+
+class Controlword(enum.IntEnum):
+    """CiA 402 controlword commands (low byte), the value table of ``CONTROLWORD_n.controlword``."""
+
+    disable_voltage = 0x00
+    quick_stop = 0x02
+    shutdown = 0x06
+    switch_on = 0x07
+    enable_operation = 0x0F
+    fault_reset = 0x80
+
+
+class EmcyCode(enum.IntEnum):
+    """Emergency error codes (CiA 301) the rig uses, the value table of ``EMCY_n.error_code`` and
+    ``STATUS_n.error_code``."""
+
+    no_error = 0x0000
+    internal_software = 0x6100
+    sync_timeout = 0x8100
+    heartbeat_error = 0x8130
+    pdo_length_error = 0x8210
+    rpdo_timeout = 0x8250
+
+
+#: Which value tables of the DBC spell which enum: (message-name pattern, signal, enum); ``{n}`` is
+#: every drive node, ``{h}`` every heartbeat producer.
+VOCABULARY: tuple[tuple[str, str, type[enum.IntEnum]], ...] = (
+    ("NMT", "command", NMT),
+    ("HEARTBEAT_{h}", "nmt_state", NmtState),
+    ("CONTROLWORD_{n}", "controlword", Controlword),
+    ("EMCY_{n}", "error_code", EmcyCode),
+    ("STATUS_{n}", "error_code", EmcyCode),
+)
+
+
+def check_vocabulary(db: Any, file: str | Path) -> None:
+    """Check that the DBC's value tables spell the standard's values (:data:`VOCABULARY`).
+
+    :param db: the cantools database loaded from *file*.
+    :raises ContractError: naming the file, message, signal and the first value that disagrees.
+    """
+    name = Path(file).name
+    heartbeats = [*(str(n) for n in DRIVE_NODE_IDS), "CONTROLLER"]
+    for pattern, signal, vocab in VOCABULARY:
+        names = {pattern.format(n=n, h=n) for n in DRIVE_NODE_IDS}
+        if "{h}" in pattern:
+            names = {pattern.format(h=h) for h in heartbeats}
+        for message_name in sorted(names):
+            try:
+                sig = db.get_message_by_name(message_name).get_signal_by_name(signal)
+            except KeyError:
+                raise ContractError(f"{name}: {message_name} has no signal {signal!r}") from None
+            table = {str(text): int(value) for value, text in (sig.choices or {}).items()}
+            expected = {m.name: int(m) for m in vocab}
+            if table != expected:
+                wrong = sorted(set(table.items()) ^ set(expected.items()))
+                raise ContractError(
+                    f"{name}: value table of {message_name}.{signal} disagrees with {vocab.__name__} "
+                    f"(CiA 301/402): {wrong[0][0]} = {wrong[0][1]}; expected {expected}"
+                )
 
 
 class StatusBits(enum.IntFlag):
@@ -104,4 +179,6 @@ def names_for_node(node_id: int) -> dict[str, str]:
         "torque_command": f"TORQUE_COMMAND_{node_id}",
         "controlword": f"CONTROLWORD_{node_id}",
         "heartbeat": f"HEARTBEAT_{node_id}",
+        "sdo_request": f"SDO_REQUEST_{node_id}",
+        "sdo_response": f"SDO_RESPONSE_{node_id}",
     }

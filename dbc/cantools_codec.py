@@ -1,6 +1,6 @@
 """The reference codec: cantools encodes and decodes, this layer adds ranges, DLC and CRC.
 
-It is what the compiled codec (:mod:`dbc.compiled`) is proven identical to, and what
+It is what the compiled codec (:mod:`canrig.dbc.compiled`) is proven identical to, and what
 ``get_codec("cantools")`` returns. It is too slow for the hot path (tens of microseconds per
 frame), never wrong by construction: every bit comes from cantools.
 """
@@ -11,8 +11,8 @@ from collections.abc import Sequence
 
 import cantools
 
-from dbc.e2e import crc8
-from dbc.message_codec import MessageCodec, Value
+from canrig.dbc.e2e import crc8
+from canrig.dbc.message_codec import MessageCodec, Value
 
 __all__ = ["CantoolsMessageCodec"]
 
@@ -41,7 +41,7 @@ class CantoolsMessageCodec(MessageCodec):
         except (cantools.database.EncodeError, ValueError, TypeError, OverflowError) as exc:
             raise ValueError(f"{self.name}: cannot encode {data}: {exc}") from exc
         if self.protected:
-            payload[-1] = crc8(self.frame_id, payload[:-1])
+            payload[-1] = crc8(self.frame_id, bytes(payload[:-1]))
         return bytes(payload)
 
     def decode(self, data: bytes | bytearray) -> tuple[Value, ...]:
@@ -51,7 +51,8 @@ class CantoolsMessageCodec(MessageCodec):
         """
         if len(data) != self.length:
             raise self.dlc_error(data)
-        if self.protected and data[-1] != crc8(self.frame_id, data[:-1]):
+        if self.protected and data[-1] != crc8(self.frame_id, bytes(data[:-1])):
             raise self.crc_error()
         decoded = self.message.decode(bytes(data), decode_choices=False, scaling=True)
-        return tuple(decoded[name] for name in self.signals)
+        assert isinstance(decoded, dict)  # a plain message (no container)
+        return tuple(decoded[name] for name in self.signals)  # type: ignore[misc]  # numbers: decode_choices=False

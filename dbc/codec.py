@@ -1,6 +1,6 @@
 """Frame codec built from the DBC.
 
-A :class:`~dbc.message_codec.MessageCodec` encodes and decodes one message with its signals as a
+A :class:`~canrig.dbc.message_codec.MessageCodec` encodes and decodes one message with its signals as a
 tuple in DBC order. For protected messages (those with a ``crc`` signal in the last byte) the CRC
 is not part of the tuple: ``encode`` seals the frame and ``decode`` checks it.
 
@@ -8,30 +8,30 @@ is not part of the tuple: ``encode`` seals the frame and ``decode`` checks it.
 backends:
 
 ``compiled`` (the default)
-    per-message functions generated once from the DBC at load time (:mod:`dbc.compiled`),
+    per-message functions generated once from the DBC at load time (:mod:`canrig.dbc.compiled`),
     ``struct``-based where the layout allows, bit-level otherwise; proven bit-identical to cantools
     by the test suite and several times faster (``canrig bench`` measures by how much);
 ``bits``
     the compiled codec with the bit-level strategy forced on every message (for tests and
     benchmarks: it is what any future, awkward layout would get);
 ``cantools``
-    the reference: cantools encodes and decodes (:mod:`dbc.cantools_codec`).
+    the reference: cantools encodes and decodes (:mod:`canrig.dbc.cantools_codec`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
-from functools import lru_cache
+from functools import cache
 
 import cantools
 
-from dbc import load_database
-from dbc.cantools_codec import CantoolsMessageCodec
-from dbc.compiled import compile_message
-from dbc.message_codec import MessageCodec, Value
+from canrig.dbc import load_database
+from canrig.dbc.cantools_codec import CantoolsMessageCodec
+from canrig.dbc.compiled import compile_message
+from canrig.dbc.message_codec import MessageCodec, Value
 
-__all__ = ["BACKENDS", "MessageCodec", "Codec", "get_codec", "Value"]
+__all__ = ["BACKENDS", "Codec", "MessageCodec", "Value", "get_codec"]
 
 #: Names accepted by :func:`get_codec` and :class:`Codec`.
 BACKENDS = ("compiled", "bits", "cantools")
@@ -92,6 +92,6 @@ def default_backend(backend: str) -> Iterator[None]:
         _default_backend[0] = previous
 
 
-@lru_cache(maxsize=None)
+@cache
 def _cached_codec(backend: str) -> Codec:
     return Codec(load_database(), backend)

@@ -46,10 +46,10 @@ from cantools.database.conversion import (
     NamedSignalConversion,
 )
 
-from dbc.e2e import CRC8_RESIDUE, crc8_continue, crc8_id_seed
-from dbc.message_codec import MessageCodec, Value
+from canrig.dbc.e2e import CRC8_RESIDUE, crc8_continue, crc8_id_seed
+from canrig.dbc.message_codec import MessageCodec, Value
 
-__all__ = ["CompiledMessageCodec", "SignalPlan", "compile_message", "STRATEGIES"]
+__all__ = ["STRATEGIES", "CompiledMessageCodec", "SignalPlan", "compile_message"]
 
 #: Packing strategies; ``auto`` picks ``struct`` where the layout allows, else ``bits``.
 STRATEGIES = ("auto", "struct", "bits")
@@ -60,7 +60,7 @@ _FLOAT_CODES = {32: "f", 64: "d"}
 _FLT_MAX = struct.unpack("<f", b"\xff\xff\x7f\x7f")[0]
 
 
-def _f32_bits(value: float, _pack: Callable[[float], bytes] = struct.Struct("<f").pack) -> int:
+def _f32_bits(value: float, _pack: Callable[[float], bytes] = struct.Struct("<f").pack) -> int:  # noqa: B008 - the packer is bound once, at import
     """Bit pattern of *value* as a float32, overflowing to +-inf as cantools' C cast does."""
     try:
         return int.from_bytes(_pack(value), "little")
@@ -69,17 +69,17 @@ def _f32_bits(value: float, _pack: Callable[[float], bytes] = struct.Struct("<f"
         return 0x7F800000 if as_double > 0 else 0xFF800000
 
 
-def _f64_bits(value: float, _pack: Callable[[float], bytes] = struct.Struct("<d").pack) -> int:
+def _f64_bits(value: float, _pack: Callable[[float], bytes] = struct.Struct("<d").pack) -> int:  # noqa: B008 - the packer is bound once, at import
     """Bit pattern of *value* as a float64."""
     return int.from_bytes(_pack(value), "little")
 
 
-def _f32_from(bits: int, _unpack: Callable[[bytes], tuple[float]] = struct.Struct("<f").unpack) -> float:
+def _f32_from(bits: int, _unpack: Callable[[bytes], tuple[float]] = struct.Struct("<f").unpack) -> float:  # noqa: B008 - the packer is bound once, at import
     """The float32 whose bit pattern is *bits*."""
     return _unpack(bits.to_bytes(4, "little"))[0]
 
 
-def _f64_from(bits: int, _unpack: Callable[[bytes], tuple[float]] = struct.Struct("<d").unpack) -> float:
+def _f64_from(bits: int, _unpack: Callable[[bytes], tuple[float]] = struct.Struct("<d").unpack) -> float:  # noqa: B008 - the packer is bound once, at import
     """The float64 whose bit pattern is *bits*."""
     return _unpack(bits.to_bytes(8, "little"))[0]
 
@@ -131,9 +131,18 @@ class SignalPlan:
         overflow = False
         if conv.is_float and signal.length == 32:
             ends = [signal.minimum, signal.maximum]
-            overflow = None in ends or any(abs((e - conv.offset) / conv.scale) > _FLT_MAX for e in ends)
-        return cls(index, signal.name, signal.start, signal.length, signal.byte_order == "big_endian",
-                   signal.is_signed, conv.is_float, _conversion_kind(conv), overflow)
+            overflow = any(e is None or abs((e - conv.offset) / conv.scale) > _FLT_MAX for e in ends)
+        return cls(
+            index,
+            signal.name,
+            signal.start,
+            signal.length,
+            signal.byte_order == "big_endian",
+            signal.is_signed,
+            conv.is_float,
+            _conversion_kind(conv),
+            overflow,
+        )
 
     @property
     def struct_code(self) -> str | None:
@@ -178,22 +187,27 @@ class CompiledMessageCodec(MessageCodec):
             raise ValueError(f"{self.name}: layout needs the bits strategy")
         self.backend = "struct" if strategy == "struct" or (strategy == "auto" and can_struct) else "bits"
         self._body = self.length - 1 if self.protected else self.length
-        ns: dict[str, Any] = {"_self": self, "_BYTE": _BYTE, "_from_bytes": int.from_bytes,
-                              "_crc": crc8_continue, "_init": crc8_id_seed(self.frame_id),
-                              "_RESIDUE": CRC8_RESIDUE}
+        ns: dict[str, Any] = {
+            "_self": self,
+            "_BYTE": _BYTE,
+            "_from_bytes": int.from_bytes,
+            "_crc": crc8_continue,
+            "_init": crc8_id_seed(self.frame_id),
+            "_RESIDUE": CRC8_RESIDUE,
+        }
         for p, s in zip(self.plans, sigs):
             i, conv = p.index, s.conversion
             ns[f"_lo{i}"], ns[f"_hi{i}"] = s.minimum, s.maximum
             ns[f"_sc{i}"], ns[f"_off{i}"] = conv.scale, conv.offset
             ns[f"_s2r{i}"], ns[f"_r2s{i}"] = conv.numeric_scaled_to_raw, conv.raw_to_scaled
-        lines = self._encode_source(ns) + [""] + self._decode_source(ns)
+        lines = [*self._encode_source(ns), "", *self._decode_source(ns)]
         #: The generated Python source of ``encode`` and ``decode``.
         self.source: str = "\n".join(lines) + "\n"
         filename = f"<canrig codec {self.name} ({self.backend})>"
         linecache.cache[filename] = (len(self.source), None, self.source.splitlines(True), filename)
-        exec(compile(self.source, filename, "exec"), ns)  # noqa: S102 - our own generated source
-        self.encode: Callable[[Sequence[Value]], bytes] = ns["encode"]  # type: ignore[method-assign]
-        self.decode: Callable[[bytes | bytearray], tuple[Value, ...]] = ns["decode"]  # type: ignore[method-assign]
+        exec(compile(self.source, filename, "exec"), ns)
+        self.encode: Callable[[Sequence[Value]], bytes] = ns["encode"]  # type: ignore[method-assign]  # generated per message
+        self.decode: Callable[[bytes | bytearray], tuple[Value, ...]] = ns["decode"]  # type: ignore[method-assign]  # generated per message
 
     # the abstract methods are replaced per instance by the generated functions
     def encode(self, values: Sequence[Value]) -> bytes:  # pragma: no cover - replaced in __init__
@@ -215,8 +229,12 @@ class CompiledMessageCodec(MessageCodec):
     def raw_error(self, values: Sequence[Value], index: int, raw: int) -> ValueError:
         """The error for a raw value that does not fit its bit field."""
         p = self.plans[index]
-        return self.cannot_encode(values, OverflowError(
-            f"{'signed' if p.signed else 'unsigned'} raw value {raw} of {p.name} does not fit in {p.length} bits"))
+        return self.cannot_encode(
+            values,
+            OverflowError(
+                f"{'signed' if p.signed else 'unsigned'} raw value {raw} of {p.name} does not fit in {p.length} bits"
+            ),
+        )
 
     # -- code generation --------------------------------------------------------------------
     def _raw_expr(self, p: SignalPlan) -> str:
@@ -233,8 +251,9 @@ class CompiledMessageCodec(MessageCodec):
         if n:
             src.append(f"    {', '.join(f'v{i}' for i in range(n))}{',' if n == 1 else ''} = values")
         for p, (lo, hi) in zip(self.plans, self.ranges):
-            conds = ([f"v{p.index} < _lo{p.index}"] if lo is not None else []) + \
-                    ([f"v{p.index} > _hi{p.index}"] if hi is not None else [])
+            conds = ([f"v{p.index} < _lo{p.index}"] if lo is not None else []) + (
+                [f"v{p.index} > _hi{p.index}"] if hi is not None else []
+            )
             if conds:
                 src += [f"    if {' or '.join(conds)}:", f"        raise _self.range_error({p.index}, v{p.index})"]
         src.append("    try:")
@@ -247,8 +266,10 @@ class CompiledMessageCodec(MessageCodec):
             src += [f"        r{p.index} = {self._raw_expr(p)}" for p in self.plans] or ["        pass"]
             ns["_f32_bits"], ns["_f64_bits"] = _f32_bits, _f64_bits
             src += [f"        r{p.index} = _f{p.length}_bits(r{p.index})" for p in self.plans if p.is_float]
-        src += ["    except (ValueError, TypeError, OverflowError, _struct_error) as exc:",
-                "        raise _self.cannot_encode(values, exc) from None"]
+        src += [
+            "    except (ValueError, TypeError, OverflowError, _struct_error) as exc:",
+            "        raise _self.cannot_encode(values, exc) from None",
+        ]
         ns["_struct_error"] = struct.error
         if self.backend == "bits":
             src += self._bits_pack_source()
@@ -276,8 +297,10 @@ class CompiledMessageCodec(MessageCodec):
         elif not parts[False]:
             src.append(f"    body = ({be}).to_bytes({self._body}, 'big')")
         else:
-            src.append(f"    body = (({le}) | _from_bytes(({be}).to_bytes({self._body}, 'big'), 'little'))"
-                       f".to_bytes({self._body}, 'little')")
+            src.append(
+                f"    body = (({le}) | _from_bytes(({be}).to_bytes({self._body}, 'big'), 'little'))"
+                f".to_bytes({self._body}, 'little')"
+            )
         return src
 
     def _scaled_expr(self, p: SignalPlan, raw: str) -> str:
@@ -300,7 +323,9 @@ class CompiledMessageCodec(MessageCodec):
             if [p.index for p in order] == list(range(len(order))) and all(p.kind == "identity" for p in order):
                 src.append("    return _unpack_from(data)")
                 return src
-            src.append(f"    {', '.join(f'u{p.index}' for p in order)}{',' if len(order) == 1 else ''} = _unpack_from(data)")
+            src.append(
+                f"    {', '.join(f'u{p.index}' for p in order)}{',' if len(order) == 1 else ''} = _unpack_from(data)"
+            )
             exprs = [self._scaled_expr(p, f"u{p.index}") for p in self.plans]
         else:
             if any(not p.big_endian for p in self.plans):

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from fastcrc import crc8 as _crc8
 
-__all__ = ["SYNC_COUNTER_MAX", "crc8", "crc8_id_seed", "crc8_continue", "CRC8_RESIDUE", "sync_counter", "counter_delta"]
+__all__ = ["CRC8_RESIDUE", "SYNC_COUNTER_MAX", "counter_delta", "crc8", "crc8_continue", "crc8_id_seed", "sync_counter"]
 
 #: Largest SYNC counter value (CiA 301 object 0x1019 may be 2..240; we use 240).
 SYNC_COUNTER_MAX = 240

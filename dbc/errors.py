@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from canrig.runtime.errors import CanrigError
 
-class ContractError(RuntimeError):
+
+class ContractError(CanrigError, RuntimeError):
     """The DBC file is missing, malformed, or lacks something the code relies on."""
 
+    exit_code = 2
 
-class FrameError(ValueError):
+
+class FrameError(CanrigError, ValueError):
     """A received frame violates the contract and was rejected.
 
     :param reason: short machine-readable tag used for rejection counters, one of

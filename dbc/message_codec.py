@@ -2,8 +2,8 @@
 
 A message codec encodes a tuple of physical values (in DBC signal order, ``crc`` excluded) into
 the frame payload and decodes a payload back into such a tuple. Two implementations exist:
-:class:`dbc.cantools_codec.CantoolsMessageCodec` (the reference: cantools does the work) and
-:class:`dbc.compiled.CompiledMessageCodec` (generated once from the same cantools definition, for
+:class:`canrig.dbc.cantools_codec.CantoolsMessageCodec` (the reference: cantools does the work) and
+:class:`canrig.dbc.compiled.CompiledMessageCodec` (generated once from the same cantools definition, for
 the hot path). Both derive from :class:`MessageCodec`, so they agree on the shape of a message and
 word their errors identically.
 """
@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 import cantools
 
-from dbc.errors import ContractError, FrameError
+from canrig.dbc.errors import ContractError, FrameError
 
 __all__ = ["MessageCodec", "Value"]
 
@@ -27,7 +27,7 @@ class MessageCodec(ABC):
     """Encoder/decoder of one DBC message (abstract).
 
     A message is *protected* when its last signal is called ``crc`` and fills the last byte: then
-    :meth:`encode` seals the CRC-8 (:func:`dbc.e2e.crc8`) and :meth:`decode` checks it.
+    :meth:`encode` seals the CRC-8 (:func:`canrig.dbc.e2e.crc8`) and :meth:`decode` checks it.
 
     :param message: the cantools message definition.
     :raises ValueError: if a ``crc`` signal exists but is not the last signal or does not fill
@@ -80,12 +80,50 @@ class MessageCodec(ABC):
         :raises FrameError: ``dlc`` if the length differs from the DBC, ``crc`` if the CRC fails.
         """
 
+    # -- signals by name ---------------------------------------------------------------------
+    def index(self, signal: str) -> int:
+        """Position of *signal* in the value tuple (resolve once; indexing costs nothing per frame).
+
+        :raises ContractError: if the message has no such signal.
+        """
+        try:
+            return self.signals.index(signal)
+        except ValueError:
+            raise ContractError(f"{self.name} has no signal {signal!r} (signals: {', '.join(self.signals)})") from None
+
+    def require_positions(self, **positions: int) -> None:
+        """Check that each named signal sits at the given position of the value tuple.
+
+        Code that reads ``values[STATUS_STATUSWORD]`` or builds ``(torque_nm, counter)`` names its
+        positions once, as constants, and calls this when it looks the codec up: reading by index is
+        then reading by name, at no cost per frame, and a DBC whose layout moved is refused.
+
+        :raises ContractError: naming the message, the signal, where the code expects it and where
+            the DBC has it.
+        """
+        for signal, at in positions.items():
+            where = self.index(signal)
+            if where != at:
+                raise ContractError(
+                    f"{self.name}.{signal} is signal {where} of the DBC message, the code reads it as signal {at} "
+                    f"(signals: {', '.join(self.signals)})"
+                )
+
+    def require_signals(self, *signals: str) -> None:
+        """Check that the value tuple is exactly *signals*, in this order (for frame builders).
+
+        :raises ContractError: if the DBC message's signals differ.
+        """
+        if self.signals != signals:
+            raise ContractError(
+                f"{self.name}: the DBC message has signals ({', '.join(self.signals)}), "
+                f"the code builds ({', '.join(signals)})"
+            )
+
     # -- errors both implementations raise, worded once -------------------------------------
     def count_error(self, values: Sequence[Value]) -> ValueError:
         """The error for a wrong number of values."""
-        return ValueError(
-            f"{self.name}: expected {len(self.signals)} values {self.signals}, got {len(values)}"
-        )
+        return ValueError(f"{self.name}: expected {len(self.signals)} values {self.signals}, got {len(values)}")
 
     def range_error(self, index: int, value: Value) -> ValueError:
         """The error for signal number *index* set to *value* outside its DBC range."""

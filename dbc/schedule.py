@@ -16,11 +16,14 @@ their defaults from here.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
-from dbc import DBC_PATH, load_database
-from dbc.errors import ContractError
+from cantools.database.can import Message
 
-__all__ = ["ScheduledMessage", "plants", "every_syncs", "plant_messages", "cyclic_schedule"]
+from canrig.dbc import DBC_PATH, load_database
+from canrig.dbc.errors import ContractError
+
+__all__ = ["ScheduledMessage", "cyclic_schedule", "every_syncs", "plant_messages", "plants"]
 
 PLANTS_ATTRIBUTE = "CanrigPlants"
 EVERY_ATTRIBUTE = "CanrigEverySyncs"
@@ -40,24 +43,25 @@ class ScheduledMessage:
     every_syncs: int
 
 
-def _attribute(msg, name: str):
+def _attribute(msg: Message, name: str) -> Any:
     attrs = msg.dbc.attributes if msg.dbc is not None else {}
     if name in attrs:
         return attrs[name].value
-    definition = load_database().dbc.attribute_definitions.get(name)
+    specifics = load_database().dbc
+    definition = specifics.attribute_definitions.get(name) if specifics is not None else None
     if definition is None:
         raise ContractError(f"{DBC_PATH.name}: no attribute {name!r} defined (BA_DEF_ BO_)")
     return definition.default_value
 
 
-def _scheduled(msg) -> ScheduledMessage:
+def _scheduled(msg: Message) -> ScheduledMessage:
     every = _attribute(msg, EVERY_ATTRIBUTE)
     if isinstance(every, bool) or not isinstance(every, int) or every < 0:
         raise ContractError(f"{DBC_PATH.name}: {msg.name}: {EVERY_ATTRIBUTE} = {every!r}: must be an integer >= 0")
     return ScheduledMessage(msg.name, msg.frame_id, msg.length, ",".join(msg.senders), every)
 
 
-def _plants_of(msg) -> tuple[str, ...]:
+def _plants_of(msg: Message) -> tuple[str, ...]:
     text = _attribute(msg, PLANTS_ATTRIBUTE) or ""
     return tuple(p.strip() for p in str(text).split(",") if p.strip())
 
@@ -86,8 +90,9 @@ def plant_messages(plant: str) -> tuple[ScheduledMessage, ...]:
     """
     out = tuple(_scheduled(m) for m in load_database().messages if plant in _plants_of(m))
     if not out:
-        raise ContractError(f"{DBC_PATH.name}: no message is scheduled for plant {plant!r} "
-                            f"(plants: {', '.join(plants())})")
+        raise ContractError(
+            f"{DBC_PATH.name}: no message is scheduled for plant {plant!r} (plants: {', '.join(plants())})"
+        )
     return out
 
 

@@ -1,21 +1,26 @@
 """The controller's configuration: ``[controller]``, ``[controller.<plant>]`` and the law's tables.
 
-The controller also reads ``run.plant``, ``run.law``, ``run.rate_hz`` and ``run.force`` (start even
-if a pre-flight check refuses); every other table belongs to someone else.
+The controller also reads ``run.plant``, ``run.law``, ``run.rate_hz``, ``run.force`` (start even
+if a pre-flight check refuses) and ``run.profile`` (the bus profile); ``[controller.drive]`` is
+what its bring-up expects of the drives and writes to them. Every other table belongs to someone
+else.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dbc.configfile import ConfigError, bind, locate, require, to_table
-from dbc.schedule import every_syncs
-from firmware_py.apps import APPS, App, laws_for
-from firmware_py.scheduler import RealtimeParams
+from canrig.dbc.profiles import PROFILES
+from canrig.dbc.schedule import every_syncs
+from canrig.firmware_py.apps import APPS, App, laws_for
+from canrig.firmware_py.bringup import BringupSettings, DriveParams
+from canrig.firmware_py.scheduler import RealtimeParams
+from canrig.runtime.configfile import ConfigError, bind, locate, require, to_table
 
-__all__ = ["ControllerParams", "ControllerSetup", "controller_setup_from_doc", "build_app"]
+__all__ = ["ControllerParams", "ControllerSetup", "build_app", "controller_setup_from_doc"]
 
 
 @dataclass(frozen=True)
@@ -26,7 +31,7 @@ class ControllerParams:
     response_timeout_s: float = 1.0
     #: HEARTBEAT_CONTROLLER goes out every this many ticks. Default: the DBC's
     #: ``CanrigEverySyncs`` of HEARTBEAT_CONTROLLER (100).
-    heartbeat_every: int = every_syncs("HEARTBEAT_CONTROLLER")
+    heartbeat_every: int = dataclasses.field(default_factory=lambda: every_syncs("HEARTBEAT_CONTROLLER"))
     #: How long to wait for the drives' boot-up heartbeats at start (s, wall time).
     bootup_timeout_s: float = 10.0
     #: Ticks the last command is held when feedback is missing or rejected; one more faults.
@@ -49,9 +54,18 @@ class ControllerSetup:
     controller: ControllerParams
     task: Any
     tables: dict[str, Any]
-    realtime: RealtimeParams = RealtimeParams()
+    realtime: RealtimeParams = dataclasses.field(default_factory=RealtimeParams)
     #: Start even if :meth:`App.preflight` refuses (``run.force``).
     force: bool = False
+    #: Bus profile (``run.profile``): ``canrig`` or ``cia402`` (:mod:`canrig.dbc.profiles`).
+    profile: str = "canrig"
+    #: What the bring-up expects of the drives and writes to them (``[controller.drive]``).
+    drive: DriveParams = dataclasses.field(default_factory=DriveParams)
+
+    @property
+    def bringup(self) -> BringupSettings:
+        """The bring-up's settings for this run."""
+        return BringupSettings(profile=self.profile, drive=self.drive, plant=self.plant)
 
     @property
     def period_s(self) -> float:
@@ -62,6 +76,7 @@ class ControllerSetup:
         """The controller's part of an effective configuration document."""
         table: dict[str, Any] = to_table(self.controller)
         table["realtime"] = to_table(self.realtime)
+        table["drive"] = to_table(self.drive)
         table[self.plant] = to_table(self.task)
         for name, params in self.tables.items():
             table[name] = to_table(params)
@@ -69,15 +84,16 @@ class ControllerSetup:
 
 
 def _known_tables() -> set[str]:
-    names: set[str] = set(APPS) | {"realtime"}
+    names: set[str] = set(APPS) | {"realtime", "drive"}
     for _app, _task, laws in APPS.values():
         for tables in laws.values():
             names.update(tables)
     return names
 
 
-def controller_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None,
-                              source: str | None = None) -> ControllerSetup:
+def controller_setup_from_doc(
+    doc: dict[str, Any], *, file: str | Path | None = None, source: str | None = None
+) -> ControllerSetup:
     """Build the controller's setup from a configuration document (parsed TOML).
 
     :raises ConfigError: naming file, line and key for anything invalid.
@@ -85,40 +101,98 @@ def controller_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = 
     run = doc.get("run", {})
     plant = run.get("plant", "sea")
     if plant not in APPS:
-        raise ConfigError(f"run.plant = {plant!r}: must be one of {', '.join(sorted(APPS))}",
-                          file=file, line=locate(source, "run", "plant"), key="run.plant")
+        raise ConfigError(
+            f"run.plant = {plant!r}: must be one of {', '.join(sorted(APPS))}",
+            file=file,
+            line=locate(source, "run", "plant"),
+            key="run.plant",
+        )
     law = run.get("law", laws_for(plant)[0])
     if law not in laws_for(plant):
-        raise ConfigError(f"run.law = {law!r}: must be one of {', '.join(laws_for(plant))} for plant {plant}",
-                          file=file, line=locate(source, "run", "law"), key="run.law")
+        raise ConfigError(
+            f"run.law = {law!r}: must be one of {', '.join(laws_for(plant))} for plant {plant}",
+            file=file,
+            line=locate(source, "run", "law"),
+            key="run.law",
+        )
     rate = run.get("rate_hz", 1000.0)
     if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
-        raise ConfigError(f"run.rate_hz = {rate!r}: must be a number > 0",
-                          file=file, line=locate(source, "run", "rate_hz"), key="run.rate_hz")
+        raise ConfigError(
+            f"run.rate_hz = {rate!r}: must be a number > 0",
+            file=file,
+            line=locate(source, "run", "rate_hz"),
+            key="run.rate_hz",
+        )
     force = run.get("force", False)
     if not isinstance(force, bool):
-        raise ConfigError(f"run.force = {force!r}: must be true or false",
-                          file=file, line=locate(source, "run", "force"), key="run.force")
+        raise ConfigError(
+            f"run.force = {force!r}: must be true or false",
+            file=file,
+            line=locate(source, "run", "force"),
+            key="run.force",
+        )
     table = dict(doc.get("controller", {}))
     known = _known_tables()
     subs = {name: table.pop(name) for name in list(table) if isinstance(table[name], dict)}
     for name in subs:
         if name not in known:
-            raise ConfigError(f"unknown table [controller.{name}] (valid: {', '.join(sorted(known))})",
-                              file=file, line=locate(source, f"controller.{name}"), key=f"controller.{name}")
+            raise ConfigError(
+                f"unknown table [controller.{name}] (valid: {', '.join(sorted(known))})",
+                file=file,
+                line=locate(source, f"controller.{name}"),
+                key=f"controller.{name}",
+            )
     params = bind(ControllerParams, table, name="controller", file=file, source=source)
     _app, task_cls, laws = APPS[plant]
-    task = bind(task_cls, subs.get(plant, {}), name=f"controller.{plant}", file=file, source=source)
-    tables = {name: bind(cls, subs.get(name, {}), name=f"controller.{name}", file=file, source=source)
-              for name, cls in laws[law].items()}
+    task: Any = bind(task_cls, subs.get(plant, {}), name=f"controller.{plant}", file=file, source=source)
+    tables: dict[str, Any] = {
+        name: bind(cls, subs.get(name, {}), name=f"controller.{name}", file=file, source=source)
+        for name, cls in laws[law].items()
+    }
     realtime = bind(RealtimeParams, subs.get("realtime", {}), name="controller.realtime", file=file, source=source)
-    return ControllerSetup(plant=plant, law=law, rate_hz=float(rate), controller=params, task=task, tables=tables,
-                           realtime=realtime, force=force)
+    profile = run.get("profile", "canrig")
+    if profile not in PROFILES:
+        raise ConfigError(
+            f"run.profile = {profile!r}: must be one of {', '.join(PROFILES)}",
+            file=file,
+            line=locate(source, "run", "profile"),
+            key="run.profile",
+        )
+    drive = bind(DriveParams, subs.get("drive", {}), name="controller.drive", file=file, source=source)
+    fixed = _canrig_rated_torque_mnm()
+    if profile == "canrig" and drive.rated_torque_mnm != fixed:
+        raise ConfigError(
+            f"controller.drive.rated_torque_mnm = {drive.rated_torque_mnm}: profile canrig fixes it at {fixed} "
+            f"(the DBC's target_torque counts 0.01 Nm = 1 per mille of {fixed / 1000:g} Nm); "
+            'use run.profile = "cia402" for another rated torque',
+            file=file,
+            line=locate(source, "controller.drive", "rated_torque_mnm"),
+            key="controller.drive.rated_torque_mnm",
+        )
+    return ControllerSetup(
+        plant=plant,
+        law=law,
+        rate_hz=float(rate),
+        controller=params,
+        task=task,
+        tables=tables,
+        realtime=realtime,
+        force=force,
+        profile=profile,
+        drive=drive,
+    )
+
+
+def _canrig_rated_torque_mnm() -> int:
+    """The rated torque the canrig profile's DBC implies: 1 bit of target_torque = 1 per mille."""
+    from canrig.dbc import message
+
+    return round(message("TORQUE_COMMAND_1").get_signal_by_name("target_torque").scale * 1e6)
 
 
 def build_app(setup: ControllerSetup) -> App:
     """Instantiate the application for *setup*."""
     app_cls = APPS[setup.plant][0]
-    app = app_cls(setup.law, setup.task, setup.tables, setup.period_s)
+    app: App = app_cls(setup.law, setup.task, setup.tables, setup.period_s)
     app.forced = setup.force
     return app

@@ -1,14 +1,16 @@
-"""The controller's exception tree, rooted in built-ins (python-can style)."""
+"""The controller's exception tree, rooted in :class:`~canrig.runtime.errors.CanrigError` and the built-ins it
+refines (python-can style)."""
 
 from __future__ import annotations
 
-from dbc.configfile import ConfigError
-from dbc.errors import FrameError
+from canrig.dbc.errors import FrameError
+from canrig.runtime.configfile import ConfigError
+from canrig.runtime.errors import CanrigError
 
-__all__ = ["FirmwareError", "FrameError", "ConfigError", "WatchdogTimeout", "DriveFault", "StartupRefused"]
+__all__ = ["ConfigError", "DriveFault", "FirmwareError", "FrameError", "StartupRefused", "WatchdogTimeout"]
 
 
-class FirmwareError(Exception):
+class FirmwareError(CanrigError):
     """Base of the controller's run-time errors."""
 
 
@@ -22,3 +24,5 @@ class DriveFault(FirmwareError):
 
 class StartupRefused(FirmwareError, ValueError):
     """A pre-flight check refused to enable the drives (e.g. an a-priori torque bound)."""
+
+    exit_code = 2

@@ -15,9 +15,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from dbc.configfile import require
+from canrig.runtime.configfile import require
 
-__all__ = ["BackwardDifference", "PseudoVelocityParams", "PseudoVelocityFilter"]
+__all__ = ["BackwardDifference", "PseudoVelocityFilter", "PseudoVelocityParams"]
 
 
 class BackwardDifference:

@@ -11,8 +11,8 @@ class TorqueLimiter:
     """Clamp torque demands to +/- *limit_nm*; a non-finite demand becomes 0 and is counted.
 
     :param limit_nm: symmetric limit (Nm), > 0.
-    :ivar peak_demand_nm: largest |demand| seen (what the law asked for).
-    :ivar peak_command_nm: largest |command| sent.
+    :ivar peak_demand_nm: largest ``|demand|`` seen (what the law asked for).
+    :ivar peak_command_nm: largest ``|command|`` sent.
     :ivar hits: ticks on which the demand exceeded the limit.
     :ivar non_finite: ticks on which the demand was NaN or infinite.
     """

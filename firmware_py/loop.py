@@ -5,11 +5,11 @@ feedback slots, the boot/enable sequence (wait for the nodes' boot-up heartbeats
 CiA 402 enable sequence driven by the statuswords), the shut-down, and a trace sink that sees
 every frame the controller sends or receives, in that order.
 
-:class:`LockstepLoop` (SPEC section 2): for tick k it sends SYNC k, waits for that tick's feedback
+:class:`LockstepLoop` (:ref:`timing-lockstep`): for tick k it sends SYNC k, waits for that tick's feedback
 frame of every node, runs the application and sends the torque commands, which the drives apply
 from SYNC k+1; then SYNC k+1 goes out at once. A run is as fast as the machine allows and its
 trace (ids and data) is the same on every run and every transport. Real time:
-:mod:`firmware_py.realtime`.
+:mod:`canrig.firmware_py.realtime`.
 
 No exception escapes :meth:`ControlLoop.run`: every fault ends the run through the safe stop and
 is reported in :class:`LoopResult`.
@@ -19,40 +19,42 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Protocol
 
 import can
 
-from dbc.canopen import NMT, Controlword, NmtState, PowerState
-from dbc.codec import get_codec
-from dbc.e2e import sync_counter
-from dbc.errors import FrameError
-from firmware_py.apps.base import App
-from firmware_py.busio import BusIO
-from firmware_py.config import ControllerParams
-from firmware_py.decode import FeedbackFrames
-from firmware_py.encode import CommandFrames
-from firmware_py.errors import DriveFault, StartupRefused, WatchdogTimeout
-from firmware_py.result import LoopResult
-from firmware_py.supervisor import Phase, Supervisor
+from canrig.dbc.canopen import Controlword, NmtState, PowerState
+from canrig.dbc.codec import get_codec
+from canrig.dbc.e2e import SYNC_COUNTER_MAX
+from canrig.dbc.errors import FrameError
+from canrig.dbc.message_codec import Value
+from canrig.dbc.profiles import profile_codec
+from canrig.firmware_py.apps.base import App
+from canrig.firmware_py.bringup import BringupRefused, BringupSettings
+from canrig.firmware_py.busio import BusIO
+from canrig.firmware_py.config import ControllerParams
+from canrig.firmware_py.decode import (
+    EMCY_DETAIL,
+    EMCY_ERROR_CODE,
+    HEARTBEAT_NMT_STATE,
+    STATUS_ERROR_CODE,
+    STATUS_STATUSWORD,
+    FeedbackFrames,
+)
+from canrig.firmware_py.encode import CommandFrames
+from canrig.firmware_py.errors import DriveFault, StartupRefused, WatchdogTimeout
+from canrig.firmware_py.result import FrameSink, LoopResult, RowSink
+from canrig.firmware_py.startup import StartupSequence
+from canrig.firmware_py.supervisor import Phase, Supervisor
+from canrig.runtime.faults import Fault, FaultReason
 
-__all__ = ["FrameSink", "LoopResult", "ControlLoop", "LockstepLoop", "BOOT_MODES"]
+__all__ = ["BOOT_MODES", "ControlLoop", "FrameSink", "LockstepLoop", "LoopResult"]
 
 #: How the loop learns that the nodes are up: ``wait`` for their boot-up heartbeats (a rig we
 #: started), or ``reset`` them with NMT reset-communication first (nodes that booted long ago).
 BOOT_MODES = ("wait", "reset")
 
 
-class FrameSink(Protocol):
-    """Where the loop reports every frame it sends (``tx=True``) or receives, in order."""
-
-    def on_frame(self, msg: can.Message, tx: bool) -> None: ...
-
-    def service(self, budget_s: float) -> None:
-        """Housekeeping that fits in *budget_s* seconds (called while the loop waits)."""
-
-
-class ControlLoop:
+class ControlLoop(StartupSequence):
     """Shared machinery of the lockstep and real-time loops.
 
     :param bus: any python-can bus the drives (or the rig) answer on.
@@ -71,7 +73,15 @@ class ControlLoop:
         that fault reason (e.g. a child process died).
     :param checkpoint: called at safe points (between ticks, and while waiting with nothing half
         handled); it may raise :class:`KeyboardInterrupt` to stop the run there.
+    :param bringup: profile and drive settings of the SDO bring-up (default: profile ``canrig``,
+        canrig's virtual drive, the ``sea`` PDOs unless the application's nodes say ``arm2``).
+    :param lockstep: tell the drives the master runs in lockstep (default: the loop's kind).
+    :param samples: where the per-tick rows go (:attr:`LoopResult.rows`; default a list), e.g. a
+        stream to disk so that memory does not grow with the run.
     """
+
+    #: Whether this loop paces SYNCs by computation (told to the drives by the bring-up).
+    LOCKSTEP = True
 
     def __init__(
         self,
@@ -89,6 +99,9 @@ class ControlLoop:
         progress_every: int = 250,
         should_abort: Callable[[], str | None] | None = None,
         checkpoint: Callable[[], None] | None = None,
+        bringup: BringupSettings | None = None,
+        lockstep: bool | None = None,
+        samples: RowSink | None = None,
     ) -> None:
         if boot not in BOOT_MODES:
             raise ValueError(f"boot = {boot!r}: must be one of {BOOT_MODES}")
@@ -100,18 +113,40 @@ class ControlLoop:
         self.params = params
         self.boot = boot
         self.sink = sink
+        queue = getattr(sink, "direct_queue", None)
+        #: ``record((msg, tx))``: the sink's own list's append, or its ``on_frame``
+        self._record: Callable[[tuple[can.Message, bool]], object] | None = None
+        self._flush_full: Callable[[], object] | None = None
+        self._queue: list[tuple[can.Message, bool]] = queue if queue is not None else []
+        self._queue_limit: int = getattr(sink, "batch", 256) if queue is not None else 1 << 62
+        if queue is not None:
+            self._record, self._flush_full = queue.append, sink.flush_full  # type: ignore[union-attr]
+        elif sink is not None:
+            on_frame = sink.on_frame
+            self._record = lambda entry: on_frame(entry[0], entry[1])
         self.idle = idle
         self.clock = clock
         self.progress = progress
         self.progress_every = max(1, progress_every)
         self.should_abort = should_abort
         self.checkpoint = checkpoint
-        self.tx = CommandFrames(app.node_ids)
-        self.rx = FeedbackFrames(app.node_ids)
+        self.bringup = bringup or BringupSettings(plant="arm2" if len(app.node_ids) > 1 else "sea")
+        self.lockstep = self.LOCKSTEP if lockstep is None else lockstep
+        codec = profile_codec(self.bringup.profile)
+        self.tx = CommandFrames(app.node_ids, codec, self.bringup.drive.nm_per_permille)
+        self.rx = FeedbackFrames(app.node_ids, codec)
+        self._sdo = self._sdo_clients()
         self.supervisor = Supervisor(app.node_ids)
         self.result = LoopResult(columns=app.columns)
+        if samples is not None:
+            self.result.rows = samples
         self._names = {fid: mc.name for fid, mc in get_codec().by_id.items()}
-        self._feedback: dict[int, tuple] = {}
+        self._feedback: dict[int, tuple[Value, ...]] = {}
+        #: Profiles without SYNC counter: feedback frames still owed to ticks that completed without
+        #: them (the drive sends one per SYNC, in order, so the next ones to arrive are stale).
+        self._owed: dict[int, int] = {}
+        self._counted = all(mc.signals.count("sync_counter") for mc in self.rx.feedback_codecs())
+        self._nodes = len(app.node_ids)
         self._booted: set[int] = set()
         self._expect_counter = 0
         self._last_counter = 0
@@ -119,24 +154,26 @@ class ControlLoop:
         self._held = 0
         self._consumed = False  # this tick's feedback went into the application already
         self._last_torques: list[float] = [0.0] * len(app.node_ids)
+        self._next_heartbeat = 0  # the tick whose commands carry the next controller heartbeat
 
     # -- bus primitives ---------------------------------------------------------------------
-    def _send(self, *msgs: can.Message) -> None:
-        """Send *msgs* back to back, after taking in what has already arrived: the sink then sees
-        every frame in bus order."""
-        recv, dispatch = self.io.recv, self._dispatch
-        while (pending := recv(0.0)) is not None:
-            dispatch(pending)
-        send, sent, names, sink = self.io.send, self.result.frames_sent, self._names, self.sink
+    def _send(self, *msgs: can.Message, drain: bool = True) -> None:
+        """Send *msgs* back to back, after taking in what has already arrived (unless not *drain*):
+        the sink then sees every frame in bus order."""
+        if drain:
+            recv, dispatch = self.io.recv, self._dispatch
+            while (pending := recv(0.0)) is not None:
+                dispatch(pending)
+        send, sent, names, record = self.io.send, self.result.frames_sent, self._names, self._record
         for msg in msgs:
             send(msg)
             sent[names[msg.arbitration_id]] += 1
-            if sink is not None:
-                sink.on_frame(msg, True)
+            if record is not None:
+                record((msg, True))
 
     def _dispatch(self, msg: can.Message) -> None:
-        if self.sink is not None:
-            self.sink.on_frame(msg, False)
+        if self._record is not None:
+            self._record((msg, False))
         res = self.result
         try:
             rx = self.rx.parse(msg)
@@ -146,22 +183,28 @@ class ControlLoop:
         if rx is None:
             res.frames_ignored += 1
             return
-        res.frames_received[rx.name] += 1
-        kind, values = rx.kind, rx.values
+        kind, node, values, name, counter = rx
+        res.frames_received[name] += 1
         if kind == "encoders" or kind == "joint_position":
-            if self._tick is None or (rx.counter is not None and rx.counter != self._expect_counter):
+            if self._tick is None or (counter is not None and counter != self._expect_counter):
                 res.frames_rejected["stale"] += 1
                 return
-            if rx.node in self._feedback or self._consumed:
+            if counter is None and self._owed.get(node):  # no counter: the frame a missed tick was owed
+                self._owed[node] -= 1
+                res.frames_rejected["stale"] += 1
+                return
+            if node in self._feedback or self._consumed:
                 res.frames_rejected["duplicate"] += 1
                 return
-            self._feedback[rx.node] = values
+            self._feedback[node] = values
         elif kind == "status":
-            self.supervisor.on_status(rx.node, int(values[0]), int(values[2]), self._tick)
+            self.supervisor.on_status(node, int(values[STATUS_STATUSWORD]), int(values[STATUS_ERROR_CODE]), self._tick)
         elif kind == "emcy":
-            self.supervisor.on_emcy(rx.node, int(values[0]), int(values[3]), self._tick)
-        elif kind == "heartbeat" and int(values[0]) == NmtState.boot_up:
-            self._booted.add(rx.node)
+            self.supervisor.on_emcy(node, int(values[EMCY_ERROR_CODE]), int(values[EMCY_DETAIL]), self._tick)
+        elif kind == "sdo_response":
+            self._sdo[node].on_response(msg.arbitration_id, msg.data, msg.timestamp)
+        elif kind == "heartbeat" and int(values[HEARTBEAT_NMT_STATE]) == NmtState.boot_up:
+            self._booted.add(node)
 
     def _pump_until(self, done: Callable[[], bool], deadline: float) -> bool:
         """Receive and dispatch frames until *done()* or the clock passes *deadline*."""
@@ -178,7 +221,10 @@ class ControlLoop:
                 if not got and (handled == 0 or clock() > deadline):
                     return done()  # the in-process peer is idle (or the watchdog ran out)
             return True
+        checkpoint = self.checkpoint
         while not done():
+            if checkpoint is not None:  # a safe point: every frame received so far is handled
+                checkpoint()
             left = deadline - clock()
             if left <= 0.0:
                 return False
@@ -195,41 +241,8 @@ class ControlLoop:
         if not self._pump_until(done, self.clock() + timeout):
             raise WatchdogTimeout(f"no {what} within {timeout:g} s")
 
-    # -- sequences --------------------------------------------------------------------------
-    def _boot(self) -> None:
-        nodes = set(self.app.node_ids)
-        booted = lambda: nodes <= self._booted  # noqa: E731
-        if self.boot == "reset":
-            self._pump_until(lambda: False, self.clock())  # take what is already queued
-            self._booted.clear()
-            self._send(self.tx.nmt(NMT.reset_communication, 0))
-            self._pump(booted, "boot-up heartbeat from every drive after NMT reset communication")
-        else:
-            self._pump(booted, "boot-up heartbeat from every drive", self.params.bootup_timeout_s)
-
-    def _startup(self) -> None:
-        sup = self.supervisor
-        self._boot()
-        sup.phase = Phase.PRE_OPERATIONAL
-        self._send(self.tx.nmt(NMT.start, 0))
-        self._pump(sup.all_known, "statusword from every drive after NMT start")
-        sup.phase = Phase.ENABLING
-        for _ in range(8):
-            if sup.faulted:
-                raise DriveFault(sup.faults[-1]["detail"])
-            if sup.all_in(PowerState.OPERATION_ENABLED):
-                sup.phase = Phase.RUNNING
-                return
-            step = sup.enable_step()
-            before = dict(sup.drive_state)
-            for node, cw in step.items():
-                self._send(self.tx.controlword(node, cw, self._last_counter))
-            self._pump(lambda: any(sup.drive_state[n] is not before[n] for n in step) or sup.faulted,
-                       "statusword change during the enable sequence")
-        raise DriveFault(f"drives did not reach operation enabled: {sup.drive_state}")
-
     def _begin_tick(self, k: int) -> None:
-        counter = sync_counter(k)
+        counter = k % SYNC_COUNTER_MAX + 1  # sync_counter(k), inline: once per tick
         self._tick = k
         self._expect_counter = counter
         self._feedback.clear()
@@ -238,7 +251,7 @@ class ControlLoop:
         self._last_counter = counter
 
     def _feedback_complete(self) -> bool:
-        return len(self._feedback) == len(self.app.node_ids) or self.supervisor.faulted
+        return len(self._feedback) == self._nodes or bool(self.supervisor.faults)
 
     def _complete_tick(self, k: int, have_feedback: bool) -> bool:
         """Run the application on this tick's feedback and send the commands.
@@ -252,7 +265,7 @@ class ControlLoop:
         """
         sup, res = self.supervisor, self.result
         if sup.faulted:
-            raise DriveFault(sup.faults[-1]["detail"])
+            raise DriveFault(sup.faults[-1].detail)
         counter = self._last_counter
         reason = "missing"
         self._consumed = True
@@ -271,26 +284,41 @@ class ControlLoop:
                 return True
         if reason == "missing":
             res.missing_feedback += 1
+            if not self._counted:
+                for n in self.app.node_ids:
+                    if n not in self._feedback:
+                        self._owed[n] = self._owed.get(n, 0) + 1
         self._held += 1
         if self._held > self.params.hold_ticks:
             what = "no feedback" if reason == "missing" else f"feedback rejected ({reason})"
-            sup.fault("feedback_lost", k, detail=f"{what} for {self._held} consecutive ticks "
-                      f"(the last command is held for at most {self.params.hold_ticks})",
-                      detection_ticks=self._held)
-            raise DriveFault(sup.faults[-1]["detail"])
+            sup.fault(
+                FaultReason.FEEDBACK_LOST,
+                k,
+                detail=f"{what} for {self._held} consecutive ticks "
+                f"(the last command is held for at most {self.params.hold_ticks})",
+                detection_ticks=self._held,
+            )
+            raise DriveFault(sup.faults[-1].detail)
         res.held_ticks += 1
-        self._send_commands(k, self._last_torques, counter)
+        # held: out at once, without taking in what arrived after the deadline first, so that
+        # feedback which missed its tick is recorded (and dispatched, as stale) after the command
+        # it missed; the trace's order alone then says which ticks held (what replay reproduces)
+        self._send_commands(k, self._last_torques, counter, drain=False)
         return False
 
-    def _send_commands(self, k: int, torques: list[float], counter: int) -> None:
+    def _send_commands(self, k: int, torques: list[float], counter: int, *, drain: bool = True) -> None:
         """The torque command of every node, and the heartbeat when it is due, as one burst."""
         torque = self.tx.torque
         msgs = [torque(node, tau, counter) for node, tau in zip(self.app.node_ids, torques)]
-        if k % self.params.heartbeat_every == 0:
+        if k >= self._next_heartbeat:  # due; a tick skipped in real time passes it to the next one
             msgs.append(self.tx.heartbeat(NmtState.operational))
-        self._send(*msgs)
+            every = self.params.heartbeat_every
+            self._next_heartbeat = (k // every + 1) * every
+        self._send(*msgs, drain=drain)
 
     def _report_progress(self, k: int) -> None:
+        if len(self._queue) >= self._queue_limit:
+            self._flush_full()  # type: ignore[misc]
         if self.checkpoint is not None:
             self.checkpoint()
         if (k + 1) % self.progress_every:
@@ -303,25 +331,29 @@ class ControlLoop:
                 raise DriveFault(reason)
 
     def _shutdown(self) -> None:
-        """Disable every drive that is (or may be) enabled; never raises."""
+        """Disable every drive that is (or may be) enabled; never raises (and Ctrl-C waits)."""
+        self.checkpoint = None  # the safe stop itself is not interrupted
         sup = self.supervisor
         if sup.phase is not Phase.FAULT:
             sup.phase = Phase.STOPPING
         active = (PowerState.OPERATION_ENABLED, PowerState.SWITCHED_ON)
         targets = [n for n, s in sup.drive_state.items() if s in active]
         try:
-            if sup.faulted and self._tick is not None:
-                for node in targets:  # zero torque first, then disable
-                    self._send(self.tx.torque(node, 0.0, self._last_counter))
-            for node in targets:
-                self._send(self.tx.controlword(node, Controlword.shutdown, self._last_counter))
+            # each kind as one burst, out at once (as a held command): what arrived after the decision
+            # to stop, a drive's answer to the first controlword included, is taken in (and recorded)
+            # after the frames the decision sent, whatever the transport's timing
+            if sup.faulted and self._tick is not None:  # zero torque first, then disable
+                self._send(*(self.tx.torque(node, 0.0, self._last_counter) for node in targets), drain=False)
+            self._send(
+                *(self.tx.controlword(node, Controlword.shutdown, self._last_counter) for node in targets), drain=False
+            )
             if targets:
                 self._tick = None
-                self._pump(lambda: all(sup.drive_state[n] not in active for n in targets),
-                           "statusword after shut-down")
+                self._pump(lambda: all(sup.drive_state[n] not in active for n in targets), "statusword after shut-down")
         except Exception as exc:  # noqa: BLE001 - a dead transport raises whatever it raises
-            sup.faults.append({"reason": "shutdown_unconfirmed", "tick": None, "node": None,
-                               "detail": f"{type(exc).__name__}: {exc}"})
+            sup.faults.append(
+                Fault(FaultReason.SHUTDOWN_UNCONFIRMED, detail=f"{type(exc).__name__}: {exc}", cause=type(exc))
+            )
         sup.phase = Phase.SAFE_STOP if sup.faulted else Phase.STOPPED
 
     def _run_ticks(self) -> None:  # pragma: no cover - abstract
@@ -347,17 +379,19 @@ class ControlLoop:
             self._prepare()
             self._startup()
             self._run_ticks()
+        except BringupRefused as exc:  # a drive disagreed before any torque was possible
+            res.refused = str(exc)
         except KeyboardInterrupt:
             res.interrupted = True
         except WatchdogTimeout as exc:
-            sup.fault("watchdog", self._tick, detail=str(exc))
+            sup.fault(FaultReason.WATCHDOG, self._tick, detail=str(exc))
         except DriveFault as exc:
             if not sup.faulted:
-                sup.fault("drive_fault", self._tick, detail=str(exc))
+                sup.fault(FaultReason.DRIVE_FAULT, self._tick, detail=str(exc))
         except (can.CanError, OSError) as exc:
-            sup.fault("bus_error", self._tick, detail=f"{type(exc).__name__}: {exc}")
-        except Exception as exc:  # a bug in a law must not leave the drives enabled
-            sup.fault("internal_error", self._tick, detail=f"{type(exc).__name__}: {exc}")
+            sup.fault(FaultReason.BUS_ERROR, self._tick, detail=f"{type(exc).__name__}: {exc}", cause=type(exc))
+        except Exception as exc:  # noqa: BLE001 - a bug in a law must not leave the drives enabled
+            sup.fault(FaultReason.INTERNAL_ERROR, self._tick, detail=f"{type(exc).__name__}: {exc}", cause=type(exc))
         finally:
             try:
                 self._shutdown()
@@ -370,7 +404,7 @@ class ControlLoop:
 
 
 class LockstepLoop(ControlLoop):
-    """SYNC k+1 as soon as command k is out (SPEC section 2, lockstep mode)."""
+    """SYNC k+1 as soon as command k is out (:ref:`timing-lockstep`)."""
 
     def _run_ticks(self) -> None:
         timeout = self.params.response_timeout_s

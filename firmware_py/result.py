@@ -1,12 +1,46 @@
-"""What a control run did: the loop's result, for the metrics and the run folder."""
+"""What a control run did (the loop's result, for the metrics and the run folder), and the sinks
+its rows and frames go to."""
 
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
-__all__ = ["LoopResult"]
+import can
+
+from canrig.runtime.faults import Fault
+
+__all__ = ["FrameSink", "LoopResult", "RowSink"]
+
+
+class FrameSink(Protocol):
+    """Where the loop reports every frame it sends (``tx=True``) or receives, in order.
+
+    A sink may also offer ``direct_queue``: a list the loop then appends ``(msg, tx)`` to itself
+    (one C call per frame instead of a method call), calling ``flush_full()`` between ticks once
+    the list holds the sink's ``batch`` frames; ``None`` (or no such attribute) means ``on_frame``.
+    """
+
+    def on_frame(self, msg: can.Message, tx: bool) -> None: ...
+
+    def service(self, budget_s: float) -> None:
+        """Housekeeping that fits in *budget_s* seconds (called while the loop waits)."""
+
+
+class RowSink(Protocol):
+    """Where the loop puts one row per tick: a list, or a stream to disk (``canrig run``)."""
+
+    def append(self, row: tuple[float, ...], /) -> None: ...
+
+    def __len__(self) -> int: ...
+
+    def __iter__(self) -> Iterator[tuple[float, ...]]: ...
+
+
+def _rows() -> RowSink:
+    return []
 
 
 @dataclass
@@ -14,14 +48,15 @@ class LoopResult:
     """What a run did, for metrics and the run folder."""
 
     ticks: int = 0
-    rows: list[tuple] = field(default_factory=list)
+    #: One row per tick (``columns``): a list unless the loop was given a sink.
+    rows: RowSink = field(default_factory=_rows)
     columns: tuple[str, ...] = ()
-    frames_sent: Counter = field(default_factory=Counter)
-    frames_received: Counter = field(default_factory=Counter)
-    frames_rejected: Counter = field(default_factory=Counter)
+    frames_sent: Counter[str] = field(default_factory=Counter)
+    frames_received: Counter[str] = field(default_factory=Counter)
+    frames_rejected: Counter[str] = field(default_factory=Counter)
     #: Frames not addressed to the controller (its own echo, other nodes' traffic).
     frames_ignored: int = 0
-    faults: list[dict[str, Any]] = field(default_factory=list)
+    faults: list[Fault] = field(default_factory=list)
     deadline_misses: int = 0
     #: Ticks without the feedback frame of every node.
     missing_feedback: int = 0

@@ -26,9 +26,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from dbc.configfile import require
+from canrig.runtime.configfile import require
+from canrig.runtime.errors import CanrigError
 
-__all__ = ["OVERRUN_POLICIES", "RealtimeParams", "Scheduler", "Overrun"]
+__all__ = ["OVERRUN_POLICIES", "Overrun", "RealtimeParams", "Scheduler"]
 
 OVERRUN_POLICIES = ("skip", "delay", "fault")
 
@@ -51,13 +52,19 @@ class RealtimeParams:
 
     def __post_init__(self) -> None:
         require(0.0 <= self.spin_us <= 5000.0, "spin_us", self.spin_us, "must be in [0, 5000] us")
-        require(self.overrun in OVERRUN_POLICIES, "overrun", self.overrun, f"must be one of {', '.join(OVERRUN_POLICIES)}")
-        require(0 <= self.sched_fifo_priority <= 99, "sched_fifo_priority", self.sched_fifo_priority,
-                "must be in 0..99 (0 = normal scheduling)")
+        require(
+            self.overrun in OVERRUN_POLICIES, "overrun", self.overrun, f"must be one of {', '.join(OVERRUN_POLICIES)}"
+        )
+        require(
+            0 <= self.sched_fifo_priority <= 99,
+            "sched_fifo_priority",
+            self.sched_fifo_priority,
+            "must be in 0..99 (0 = normal scheduling)",
+        )
         require(0.0 <= self.late_tolerance < 1.0, "late_tolerance", self.late_tolerance, "must be in [0, 1) periods")
 
 
-class Overrun(Exception):
+class Overrun(CanrigError):
     """A deadline was missed under the ``fault`` policy."""
 
 
@@ -72,8 +79,16 @@ class Scheduler:
     :param sleep: sleep function (s).
     """
 
-    def __init__(self, period_s: float, *, spin_s: float = 200e-6, policy: str = "skip", tolerance: float = 0.5,
-                 clock: Callable[[], float] = time.perf_counter, sleep: Callable[[float], None] = time.sleep) -> None:
+    def __init__(
+        self,
+        period_s: float,
+        *,
+        spin_s: float = 200e-6,
+        policy: str = "skip",
+        tolerance: float = 0.5,
+        clock: Callable[[], float] = time.perf_counter,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
         if not period_s > 0:
             raise ValueError(f"period_s = {period_s}: must be > 0")
         if policy not in OVERRUN_POLICIES:

@@ -9,9 +9,9 @@ feeds it decoded frames and sends what it asks for.
 from __future__ import annotations
 
 import enum
-from typing import Any
 
-from dbc.canopen import Controlword, EmcyCode, PowerState, power_state
+from canrig.dbc.canopen import Controlword, EmcyCode, PowerState, StatusBits, power_state
+from canrig.runtime.faults import Fault, FaultReason
 
 __all__ = ["Phase", "Supervisor"]
 
@@ -55,38 +55,52 @@ class Supervisor:
         self.drive_state: dict[int, PowerState | None] = {n: None for n in node_ids}
         self.statusword: dict[int, int | None] = {n: None for n in node_ids}
         self.limit_active: dict[int, bool] = {n: False for n in node_ids}
-        self.faults: list[dict[str, Any]] = []
+        self.faults: list[Fault] = []
         self._fault_reset_sent: set[int] = set()
 
     # -- inputs -----------------------------------------------------------------------------
     def on_status(self, node: int, statusword: int, error_code: int, tick: int | None) -> None:
         """A STATUS_n frame arrived."""
         self.statusword[node] = statusword
-        self.limit_active[node] = bool(statusword & 0x0800)
+        self.limit_active[node] = bool(statusword & StatusBits.INTERNAL_LIMIT_ACTIVE)
         try:
             state = power_state(statusword)
         except ValueError:
-            self.fault("implausible_status", tick, node=node, detail=f"statusword 0x{statusword:04X}")
+            self.fault(FaultReason.IMPLAUSIBLE_STATUS, tick, node=node, detail=f"statusword 0x{statusword:04X}")
             return
         self.drive_state[node] = state
         if state is PowerState.FAULT and self.phase is Phase.RUNNING:
-            self.fault("drive_fault", tick, node=node,
-                       detail=f"statusword 0x{statusword:04X}, error {_emcy_name(error_code)}")
+            self.fault(
+                FaultReason.DRIVE_FAULT,
+                tick,
+                node=node,
+                detail=f"statusword 0x{statusword:04X}, error {_emcy_name(error_code)}",
+            )
 
     def on_emcy(self, node: int, error_code: int, detail: int, tick: int | None) -> None:
         """An EMCY_n frame arrived (error code 0 means 'error reset', not a fault)."""
         if error_code == 0:
             return
-        self.fault("emcy", tick, node=node, detail=f"error {_emcy_name(error_code)} (detail {detail})")
+        self.fault(FaultReason.EMCY, tick, node=node, detail=f"error {_emcy_name(error_code)} (detail {detail})")
 
-    def fault(self, reason: str, tick: int | None, *, node: int | None = None, detail: str = "",
-              detection_ticks: int | None = None) -> None:
-        """Record a fault and enter :attr:`Phase.FAULT`."""
-        entry: dict[str, Any] = {"reason": reason, "tick": tick, "node": node, "detail": detail}
-        if detection_ticks is not None:
-            entry["detection_ticks"] = detection_ticks
+    def fault(
+        self,
+        reason: FaultReason,
+        tick: int | None,
+        *,
+        node: int | None = None,
+        detail: str = "",
+        detection_ticks: int | None = None,
+        cause: type[BaseException] | None = None,
+    ) -> Fault:
+        """Record a fault and enter :attr:`Phase.FAULT`.
+
+        :returns: the record.
+        """
+        entry = Fault(reason, node=node, detail=detail, tick=tick, detection_ticks=detection_ticks, cause=cause)
         self.faults.append(entry)
         self.phase = Phase.FAULT
+        return entry
 
     # -- decisions --------------------------------------------------------------------------
     @property
@@ -114,7 +128,9 @@ class Supervisor:
             cw = _NEXT_CONTROLWORD[state]
             if cw is Controlword.fault_reset:
                 if n in self._fault_reset_sent:
-                    self.fault("enable_refused", None, node=n, detail="drive stays in fault after a fault reset")
+                    self.fault(
+                        FaultReason.ENABLE_REFUSED, None, node=n, detail="drive stays in fault after a fault reset"
+                    )
                     continue
                 self._fault_reset_sent.add(n)
             if cw is not None:

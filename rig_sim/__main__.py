@@ -1,5 +1,5 @@
 import sys
 
-from rig_sim.cli import main
+from canrig.rig_sim.cli import main
 
 sys.exit(main())

@@ -1,4 +1,4 @@
-"""``python -m rig_sim``: the rig as its own process on any python-can bus.
+"""``python -m canrig.rig_sim``: the rig as its own process on any python-can bus.
 
 Runs until SIGINT or SIGTERM, then exits 0 and writes ``DIR/rig-metrics.json`` (frames,
 rejections, physics steps, late commands). Bus arguments are python-can's own (``can.cli``).
@@ -7,6 +7,7 @@ rejections, physics steps, late commands). Bus arguments are python-can's own (`
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import signal
 import sys
@@ -15,35 +16,59 @@ from pathlib import Path
 
 from can import cli as can_cli
 
-from dbc.configfile import ConfigError, read_toml
-from dbc.faultbus import FaultyBus
-from dbc.rt import enter_sched_fifo
-from rig_sim.config import rig_setup_from_doc
-from rig_sim.node import RigNode
-from rig_sim.plants import PLANTS
-from rig_sim.service import BusLost, RigService
+from canrig.rig_sim.config import rig_setup_from_doc
+from canrig.rig_sim.node import RigNode
+from canrig.rig_sim.plants import PLANTS
+from canrig.rig_sim.service import RIG_HOPS, BusLost, RigService
+from canrig.runtime.configfile import read_toml
+from canrig.runtime.errors import CanrigError
+from canrig.runtime.faultbus import FaultyBus
+from canrig.runtime.hops import HopLog
+from canrig.runtime.rt import enter_sched_fifo, pin_cpus, quiet_gc
 
 __all__ = ["build_parser", "main", "run_from_namespace"]
 
 
-def build_parser(prog: str = "python -m rig_sim", add_help: bool = True) -> argparse.ArgumentParser:
+def build_parser(prog: str = "python -m canrig.rig_sim", add_help: bool = True) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog=prog, add_help=add_help,
-        description="The virtual rig (drive, encoders, physics) as a CAN node. Physics advances only on "
-                    "SYNC; runs until SIGINT/SIGTERM, then writes DIR/rig-metrics.json.",
+        prog=prog,
+        add_help=add_help,
+        description="The virtual rig (drive, encoders, physics) as a CAN node. Its drives are configured by "
+        "the master over SDO (cycle period, heartbeats, mode, PDO mappings; see docs/hardware.md). Physics "
+        "advances only on SYNC, by the configured cycle period; runs until SIGINT/SIGTERM, then writes "
+        "DIR/rig-metrics.json.",
     )
-    p.add_argument("--plant", choices=sorted(PLANTS), help="plant to simulate (default: run.plant of --config, else sea)")
-    p.add_argument("--config", type=Path, metavar="FILE", help="configuration file (reads [run] rate/seed/plant and [rig*])")
-    p.add_argument("--rate", type=float, metavar="HZ", help="SYNC rate the physics integrates over (default 1000)")
+    p.add_argument(
+        "--plant", choices=sorted(PLANTS), help="plant to simulate (default: run.plant of --config, else sea)"
+    )
+    p.add_argument(
+        "--config", type=Path, metavar="FILE", help="configuration file (reads [run] rate/seed/plant and [rig*])"
+    )
+    p.add_argument(
+        "--rate",
+        type=float,
+        metavar="HZ",
+        help="only accept this SYNC rate: the drives refuse a master that writes another cycle period "
+        "0x1006 (SDO abort 0x06090030). Without it the rig integrates whatever period the master configures",
+    )
     p.add_argument("--seed", type=int, metavar="N", help="seed of the rig's RNG")
     p.add_argument("--out", type=Path, metavar="DIR", help="folder for rig-metrics.json (default: none written)")
-    p.add_argument("--sched-fifo", type=int, default=0, metavar="PRIO",
-                   help="serve under SCHED_FIFO at this priority (1..99; needs root or CAP_SYS_NICE; 0 = off)")
+    p.add_argument(
+        "--sched-fifo",
+        type=int,
+        default=0,
+        metavar="PRIO",
+        help="serve under SCHED_FIFO at this priority (1..99; needs root or CAP_SYS_NICE; 0 = off)",
+    )
+    p.add_argument("--cpu", type=int, action="append", metavar="N", help="run on these CPUs only (repeatable)")
+    p.add_argument(
+        "--hops", type=Path, metavar="FILE", help="mark when each tick's SYNC arrives and its frames leave; write here"
+    )
     can_cli.add_bus_arguments(p)
     return p
 
 
-def main(argv: list[str] | None = None, prog: str = "python -m rig_sim") -> int:
+def main(argv: list[str] | None = None, prog: str = "python -m canrig.rig_sim") -> int:
     """Parse *argv* and serve the rig; returns the exit status."""
     return run_from_namespace(build_parser(prog).parse_args(argv), prog)
 
@@ -53,13 +78,13 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
     try:
         doc, source = read_toml(args.config) if args.config else ({}, None)
         run = doc.setdefault("run", {})
-        for key, value in (("plant", args.plant), ("rate_hz", args.rate), ("seed", args.seed)):
+        for key, value in (("plant", args.plant), ("rate_hz", args.rate), ("seed", args.seed)):  # rate: power-on
             if value is not None:
                 run[key] = value
         setup = rig_setup_from_doc(doc, file=args.config, source=source)
-    except ConfigError as exc:
+    except CanrigError as exc:  # a bad configuration or DBC: one line, nothing started
         print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
+        return exc.exit_code
     try:
         bus = can_cli.create_bus_from_namespace(args)
     except argparse.ArgumentError as exc:
@@ -72,26 +97,33 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
         refused = enter_sched_fifo(args.sched_fifo)
         if refused:
             print(f"{prog}: warning: {refused}; serving under normal scheduling", file=sys.stderr)
+    refused = pin_cpus(getattr(args, "cpu", None))
+    if refused:
+        print(f"{prog}: warning: {refused}", file=sys.stderr)
+    hop_file = getattr(args, "hops", None)
+    hops = HopLog("rig", RIG_HOPS) if hop_file else None
     injector = None
     if setup.faults:
         injector = bus = FaultyBus(bus, list(setup.faults), seed=2 * setup.seed + 1, period_s=setup.period_s)
-    service = RigService(bus, RigNode(setup))
+    locked = None if args.rate is None else round(1e6 / args.rate)
+    service = RigService(bus, RigNode(setup, locked_period_us=locked))
     status = 0
     try:
         service.start()
-        service.serve(stop)
+        quiet_gc()
+        service.serve(stop, hops=hops)
     except BusLost as exc:
         print(f"{prog}: error: {exc}; drives faulted (zero torque)", file=sys.stderr)
         status = 1
     finally:
-        try:
+        with contextlib.suppress(Exception):  # a dead transport may fail to close; nothing left to do
             bus.shutdown()
-        except Exception:  # noqa: BLE001 - a dead transport may fail to close; nothing left to do
-            pass
         if args.out is not None:
             args.out.mkdir(parents=True, exist_ok=True)
             metrics = service.metrics()
             if injector is not None:
                 metrics["faults_injected"] = dict(sorted(injector.injected.items()))
             (args.out / "rig-metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+        if hops is not None and hop_file is not None:
+            hops.write(hop_file)
     return status

@@ -1,7 +1,9 @@
 """The rig's configuration: table ``[rig]`` and the plant's table ``[rig.<plant>]``.
 
-The rig also reads ``run.plant``, ``run.rate_hz`` (the SYNC period it integrates over, CiA 301
-object 0x1006) and ``run.seed`` (its RNG); every other table belongs to someone else.
+The rig also reads ``run.plant``, ``run.rate_hz`` (the power-on value of the cycle period 0x1006;
+the master configures the one it integrates over the bus) and ``run.seed`` (its RNG); every other
+table belongs to someone else. ``[rig]`` holds the drive's power-on setup (see
+:mod:`canrig.rig_sim.objects`): what the master writes in PRE-OPERATIONAL takes precedence.
 """
 
 from __future__ import annotations
@@ -11,10 +13,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dbc.configfile import ConfigError, bind, locate, require, to_table
-from dbc.faultbus import parse_fault
-from dbc.schedule import every_syncs
-from rig_sim.plants import PLANTS, default_substeps, params_class
+from canrig.dbc.drive_od import variable
+from canrig.dbc.schedule import every_syncs
+from canrig.rig_sim.plants import PLANTS, default_substeps, params_class
+from canrig.runtime.configfile import ConfigError, bind, locate, require, to_table
+from canrig.runtime.faultbus import FaultSpec, parse_fault
 
 __all__ = ["RigParams", "RigSetup", "rig_setup_from_doc"]
 
@@ -29,9 +32,9 @@ class RigParams:
     substeps: int = 0
     #: STATUS_n goes out every this many SYNCs (and whenever the statusword changes).
     #: Default: the DBC's ``CanrigEverySyncs`` of STATUS_n (10).
-    status_every: int = every_syncs("STATUS_1")
+    status_every: int = dataclasses.field(default_factory=lambda: every_syncs("STATUS_1"))
     #: HEARTBEAT_n goes out every this many SYNCs. Default: the DBC's, of HEARTBEAT_n (100).
-    heartbeat_every: int = every_syncs("HEARTBEAT_1")
+    heartbeat_every: int = dataclasses.field(default_factory=lambda: every_syncs("HEARTBEAT_1"))
     #: Standard deviation of Gaussian encoder noise (counts), from the seeded RNG. 0: none.
     encoder_noise_counts: float = 0.0
     #: Relative parameter mismatch: every physical parameter is scaled by 1 + spread * U(-1, 1)
@@ -41,9 +44,11 @@ class RigParams:
     command_timeout_syncs: int = 3
     #: Heartbeat consumer: SYNCs without the controller's heartbeat before the drive faults (0: off).
     heartbeat_timeout_syncs: int = 300
-    #: SYNC loss in real time: wall time without a SYNC (in SYNC periods) before the drive faults.
-    sync_timeout_periods: float = 10.0
-    #: SYNC loss in lockstep runs, where the period means nothing in wall time (s).
+    #: SYNC loss in real time: wall time without a SYNC, in cycle periods (0x1006), before the drive
+    #: faults. 9, so that torque is zero within 10 periods of the last SYNC.
+    sync_timeout_periods: float = 9.0
+    #: SYNC loss in lockstep runs, where the period means nothing in wall time (s): the power-on
+    #: value of object 0x2F11 (the master may write another).
     lockstep_sync_timeout_s: float = 2.0
 
     def __post_init__(self) -> None:
@@ -51,13 +56,20 @@ class RigParams:
         for key in ("status_every", "heartbeat_every"):
             v = getattr(self, key)
             require(v >= 1, key, v, "must be >= 1")
+        require(self.status_every <= 240, "status_every", self.status_every, "must be <= 240 (a transmission type)")
         require(self.encoder_noise_counts >= 0, "encoder_noise_counts", self.encoder_noise_counts, "must be >= 0")
         require(0 <= self.param_spread < 1, "param_spread", self.param_spread, "must be in [0, 1)")
         require(self.command_timeout_syncs >= 1, "command_timeout_syncs", self.command_timeout_syncs, "must be >= 1")
-        require(self.heartbeat_timeout_syncs >= 0, "heartbeat_timeout_syncs", self.heartbeat_timeout_syncs,
-                "must be >= 0 (0 disables the heartbeat consumer)")
+        require(
+            self.heartbeat_timeout_syncs >= 0,
+            "heartbeat_timeout_syncs",
+            self.heartbeat_timeout_syncs,
+            "must be >= 0 (0 disables the heartbeat consumer)",
+        )
         require(self.sync_timeout_periods >= 2, "sync_timeout_periods", self.sync_timeout_periods, "must be >= 2")
-        require(self.lockstep_sync_timeout_s > 0, "lockstep_sync_timeout_s", self.lockstep_sync_timeout_s, "must be > 0")
+        require(
+            self.lockstep_sync_timeout_s > 0, "lockstep_sync_timeout_s", self.lockstep_sync_timeout_s, "must be > 0"
+        )
 
 
 @dataclass(frozen=True)
@@ -69,28 +81,53 @@ class RigSetup:
     seed: int
     rig: RigParams
     plant_params: Any
-    #: ``lockstep`` or ``realtime`` (selects the SYNC-loss timeout).
+    #: ``lockstep`` or ``realtime``: the run's mode (informative; the master tells the drive over the
+    #: bus, object 0x2F10, and the drive's SYNC-loss and heartbeat supervision follow that).
     mode: str = "lockstep"
     #: Faults injected on the rig's transmit side (``run.faults`` entries for side ``rig``).
-    faults: tuple = ()
+    faults: tuple[FaultSpec, ...] = ()
+    #: ``rig.substeps`` was 0 (the plant's default): recomputed for the cycle period the bus sets.
+    substeps_auto: bool = False
 
     @property
     def period_s(self) -> float:
         """SYNC period (s)."""
         return 1.0 / self.rate_hz
 
-    @property
-    def sync_timeout_s(self) -> float:
-        """Wall time without SYNC after which enabled drives fault (s)."""
-        if self.mode == "realtime":
-            return self.rig.sync_timeout_periods * self.period_s
-        return self.rig.lockstep_sync_timeout_s
-
     def to_doc(self) -> dict[str, Any]:
         """The rig's part of an effective configuration document."""
         table = to_table(self.rig)
         table[self.plant] = to_table(self.plant_params)
         return {"rig": table}
+
+
+def _check_objects(rig: RigParams, rate_hz: float, file: str | Path | None, source: str | None) -> None:
+    """The ``[rig]`` values the drive stores in its object dictionary at power-on fit those objects
+    (their EDS data type and limits): the ``[rig]`` key is named, not the object's encoding error.
+
+    :raises ConfigError: for a value its object cannot hold.
+    """
+    period_ms = 1000.0 / rate_hz
+    # (key, value in the object's unit, index, subindex, unit, bound to the low 16 bits)
+    stored = (
+        ("heartbeat_every", rig.heartbeat_every * period_ms, 0x1017, 0, "ms", False),
+        ("heartbeat_timeout_syncs", rig.heartbeat_timeout_syncs * period_ms, 0x1016, 1, "ms", True),
+        ("lockstep_sync_timeout_s", rig.lockstep_sync_timeout_s * 1000.0, 0x2F11, 0, "ms", False),
+    )
+    for key, value, index, subindex, unit, low16 in stored:
+        var = variable(index, subindex)
+        lo = 0 if low16 or var.min is None else var.min
+        hi = 0xFFFF if low16 else (var.max if var.max is not None else 0xFFFF)
+        if not lo <= round(value) <= hi:
+            shown = getattr(rig, key)
+            raise ConfigError(
+                f"rig.{key} = {shown!r}: the drive stores it in object 0x{index:04X}:{subindex:02X} "
+                f"({var.name}) as {round(value)} {unit}, which holds {lo}..{hi} {unit}"
+                + (f" at run.rate_hz = {rate_hz:g}" if key != "lockstep_sync_timeout_s" else ""),
+                file=file,
+                line=locate(source, "rig", key),
+                key=f"rig.{key}",
+            )
 
 
 def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, source: str | None = None) -> RigSetup:
@@ -101,34 +138,61 @@ def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, s
     run = doc.get("run", {})
     plant = run.get("plant", "sea")
     if plant not in PLANTS:
-        raise ConfigError(f"run.plant = {plant!r}: must be one of {', '.join(sorted(PLANTS))}",
-                          file=file, line=locate(source, "run", "plant"), key="run.plant")
+        raise ConfigError(
+            f"run.plant = {plant!r}: must be one of {', '.join(sorted(PLANTS))}",
+            file=file,
+            line=locate(source, "run", "plant"),
+            key="run.plant",
+        )
     rate = run.get("rate_hz", 1000.0)
     if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
-        raise ConfigError(f"run.rate_hz = {rate!r}: must be a number > 0",
-                          file=file, line=locate(source, "run", "rate_hz"), key="run.rate_hz")
+        raise ConfigError(
+            f"run.rate_hz = {rate!r}: must be a number > 0",
+            file=file,
+            line=locate(source, "run", "rate_hz"),
+            key="run.rate_hz",
+        )
     seed = run.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"run.seed = {seed!r}: must be an integer >= 0",
-                          file=file, line=locate(source, "run", "seed"), key="run.seed")
+        raise ConfigError(
+            f"run.seed = {seed!r}: must be an integer >= 0",
+            file=file,
+            line=locate(source, "run", "seed"),
+            key="run.seed",
+        )
     table = dict(doc.get("rig", {}))
     plant_tables = {name: table.pop(name) for name in list(table) if name in PLANTS}
     for name, sub in plant_tables.items():
         if not isinstance(sub, dict):
-            raise ConfigError(f"rig.{name} must be a table", file=file, line=locate(source, "rig", name), key=f"rig.{name}")
+            raise ConfigError(
+                f"rig.{name} must be a table", file=file, line=locate(source, "rig", name), key=f"rig.{name}"
+            )
     rig = bind(RigParams, table, name="rig", file=file, source=source)
-    if rig.substeps == 0:
+    auto = rig.substeps == 0
+    if auto:
         rig = dataclasses.replace(rig, substeps=default_substeps(plant, 1.0 / float(rate)))
-    plant_params = bind(params_class(plant), plant_tables.get(plant, {}), name=f"rig.{plant}", file=file, source=source)
+    _check_objects(rig, float(rate), file, source)
+    plant_params: Any = bind(
+        params_class(plant), plant_tables.get(plant, {}), name=f"rig.{plant}", file=file, source=source
+    )
     mode = run.get("mode", "lockstep")
     faults = []
     for spec in run.get("faults", ()):
         try:
             f = parse_fault(spec)
         except (ValueError, TypeError) as exc:
-            raise ConfigError(f"run.faults: {exc}", file=file, line=locate(source, "run", "faults"),
-                              key="run.faults") from None
+            raise ConfigError(
+                f"run.faults: {exc}", file=file, line=locate(source, "run", "faults"), key="run.faults"
+            ) from None
         if f.side == "rig":
             faults.append(f)
-    return RigSetup(plant=plant, rate_hz=float(rate), seed=seed, rig=rig, plant_params=plant_params,
-                    mode=mode if mode in ("lockstep", "realtime") else "lockstep", faults=tuple(faults))
+    return RigSetup(
+        plant=plant,
+        rate_hz=float(rate),
+        seed=seed,
+        rig=rig,
+        plant_params=plant_params,
+        mode=mode if mode in ("lockstep", "realtime") else "lockstep",
+        faults=tuple(faults),
+        substeps_auto=auto,
+    )

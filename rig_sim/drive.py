@@ -3,12 +3,12 @@
 The drive runs the CiA 402 power state machine from the controlword bits (switch on, enable
 voltage, quick stop, enable operation, fault reset), applies torque only in *operation enabled*,
 clamps it to its peak and reports the clamp in statusword bit 11 (internal limit active).
-Commands are latched at SYNC (see :class:`rig_sim.node.RigNode`).
+Commands are latched at SYNC (see :class:`canrig.rig_sim.node.RigNode`).
 """
 
 from __future__ import annotations
 
-from dbc.canopen import PowerState, StatusBits
+from canrig.dbc.canopen import PowerState, StatusBits
 
 __all__ = ["Drive"]
 
@@ -17,6 +17,9 @@ _CW_ENABLE_VOLTAGE = 0x02
 _CW_QUICK_STOP = 0x04  # active low
 _CW_ENABLE_OPERATION = 0x08
 _CW_FAULT_RESET = 0x80
+#: Statusword bit 11, and the enabled state (read every SYNC: plain names, no enum lookups).
+_LIMIT = int(StatusBits.INTERNAL_LIMIT_ACTIVE)
+_ENABLED = PowerState.OPERATION_ENABLED
 
 
 class Drive:
@@ -53,9 +56,7 @@ class Drive:
                 self.state = PowerState.SWITCH_ON_DISABLED
                 self.error_code = 0
             return
-        if not cw & _CW_ENABLE_VOLTAGE:  # disable voltage
-            self.state = PowerState.SWITCH_ON_DISABLED
-        elif not cw & _CW_QUICK_STOP:  # quick stop (simplified: straight to disabled)
+        if not cw & _CW_ENABLE_VOLTAGE or not cw & _CW_QUICK_STOP:  # disable voltage
             self.state = PowerState.SWITCH_ON_DISABLED
         elif not cw & _CW_SWITCH_ON:  # shutdown: 0b0110
             if s in (PowerState.SWITCH_ON_DISABLED, PowerState.SWITCHED_ON, PowerState.OPERATION_ENABLED):
@@ -83,21 +84,19 @@ class Drive:
     @property
     def enabled(self) -> bool:
         """True in operation enabled."""
-        return self.state is PowerState.OPERATION_ENABLED
+        return self.state is _ENABLED
 
     @property
     def statusword(self) -> int:
         """CiA 402 statusword of the current state (bit 11 when the clamp is active)."""
-        word = self.state.value
-        if self.limit_active:
-            word |= StatusBits.INTERNAL_LIMIT_ACTIVE
-        return int(word)
+        word: int = self.state._value_  # the member's value (Enum's sunder attribute: no property call)
+        return word | _LIMIT if self.limit_active else word
 
     # -- torque path -----------------------------------------------------------------------
     def latch(self, command_nm: float) -> None:
         """Latch a torque command at SYNC; clamp it; apply it only when enabled."""
         self.command_nm = command_nm
-        if not self.enabled:
+        if self.state is not _ENABLED:
             self.torque_nm = 0.0
             self.limit_active = False
             return

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import random
 
-__all__ = ["IncrementalEncoder", "AbsoluteEncoder"]
+__all__ = ["AbsoluteEncoder", "IncrementalEncoder"]
 
 _TWO_PI = 2.0 * math.pi
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-__all__ = ["Rhs", "rk4_step", "integrate"]
+__all__ = ["Rhs", "integrate", "rk4_step"]
 
 #: Right-hand side ``f(t, x, u) -> x'`` of an ODE with input *u* held constant over a step.
 Rhs = Callable[[float, Sequence[float], Sequence[float]], Sequence[float]]
@@ -28,9 +28,7 @@ def rk4_step(f: Rhs, t: float, x: Sequence[float], u: Sequence[float], h: float)
     return [x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(n)]
 
 
-def integrate(
-    f: Rhs, t: float, x: Sequence[float], u: Sequence[float], dt: float, substeps: int
-) -> list[float]:
+def integrate(f: Rhs, t: float, x: Sequence[float], u: Sequence[float], dt: float, substeps: int) -> list[float]:
     """Advance *x* from *t* over *dt* seconds in *substeps* equal RK4 steps.
 
     :raises ValueError: if *substeps* < 1 or *dt* <= 0.

@@ -1,50 +1,57 @@
-"""The rig node: SYNC -> physics step -> latch command -> sample encoders -> frames out.
+"""The rig node: SYNC -> physics step -> latch command -> sample encoders -> PDOs out.
 
-Follows the timing contract of SPEC section 2 exactly. For SYNC k:
+Follows the timing contract (:ref:`timing-one-tick`) exactly. For SYNC k:
 
 1. the physics advances over [t(k-1), t(k)] with the torque latched at SYNC k-1;
 2. each drive latches the newest valid command received since SYNC k-1 (one that answers
-   SYNC k-1's counter); a command answering an older SYNC is *late*: it is counted and dropped,
-   and the drive keeps its torque;
-3. the encoders are sampled at t(k) and the frames for tick k go out, encoder frames last.
+   SYNC k-1's counter, where the RPDO maps canrig's SYNC counter 0x2F01); a command answering an
+   older SYNC is *late*: it is counted and dropped, and the drive keeps its torque;
+3. the encoders are sampled at t(k) and the PDOs for tick k go out, feedback PDOs last.
+
+Each drive node serves its object dictionary (:mod:`canrig.rig_sim.od`) over SDO; the master
+configures it in PRE-OPERATIONAL. The node takes its timing from there (:mod:`canrig.rig_sim.objects`):
+t(k) = k times the cycle period 0x1006, never a flag of its own, and its PDOs carry what their
+mapping records hold (:mod:`canrig.rig_sim.pdo`), read when the node enters OPERATIONAL.
 
 Faults (command timeout, controller heartbeat lost, SYNC loss, bus lost) put the drive in FAULT
-with zero torque, send EMCY and STATUS, and are recorded in :attr:`RigNode.faults` with
-``periods_to_zero_torque``: SYNC periods from the last valid command to zero torque.
+with zero torque, send EMCY and the statusword PDO, and are recorded in :attr:`RigNode.faults`
+with ``periods_to_zero_torque``: SYNC periods from the last valid command to zero torque.
 
-The node never reads a clock: time is the SYNC count times the period; the SYNC-loss watchdog is
-told the wall time by the I/O layer.
+The node never reads a clock: time is the SYNC count times the period; the wall-time watchdogs
+(SYNC loss; the heartbeat consumer unless the master runs in lockstep) are run by the I/O layer.
 """
-
 
 from __future__ import annotations
 
 import dataclasses
 import random
 from collections import Counter
+from collections.abc import Callable
 from typing import Any
 
 import can
 
-from dbc.canopen import NMT, EmcyCode, NmtState
-from dbc.e2e import counter_delta
-from dbc.errors import FrameError
-from rig_sim.config import RigSetup
-from rig_sim.drive import Drive
-from rig_sim.frames import RigFrames
-from rig_sim.integrate import integrate
-from rig_sim.plants import default_substeps, make_plant
-from rig_sim.watchdog import DriveWatchdog
+from canrig.dbc.canopen import NMT, NmtState
+from canrig.dbc.e2e import SYNC_COUNTER_MAX, counter_delta
+from canrig.dbc.errors import FrameError
+from canrig.rig_sim.config import RigSetup
+from canrig.rig_sim.drive import Drive
+from canrig.rig_sim.faults import FAULT_CODES, DriveFaults
+from canrig.rig_sim.frames import NMT_COMMAND, NMT_NODE_ID, SYNC_COUNTER, RigFrames
+from canrig.rig_sim.integrate import integrate
+from canrig.rig_sim.objects import BusTiming, power_on, read_timing
+from canrig.rig_sim.od import COUNTER_OBJECT, RIG_WIDE, DriveDictionary
+from canrig.rig_sim.pdo import CONTROLWORD, TARGET_TORQUE, Layout, read_layouts
+from canrig.rig_sim.pdosource import TxPdo, live_objects, tx_pdo
+from canrig.rig_sim.plants import default_substeps, make_plant
+from canrig.rig_sim.watchdog import DriveWatchdog
+from canrig.runtime.faults import Fault
 
-__all__ = ["RigNode", "FAULT_CODES"]
+__all__ = ["FAULT_CODES", "RigNode"]  # FAULT_CODES: from canrig.rig_sim.faults
 
-#: EMCY error code and error register (CiA 301 bit 0 generic, bit 4 communication) per fault reason.
-FAULT_CODES = {
-    "command_timeout": (EmcyCode.rpdo_timeout, 0x11),
-    "heartbeat_lost": (EmcyCode.heartbeat_error, 0x11),
-    "sync_loss": (EmcyCode.sync_timeout, 0x11),
-    "bus_lost": (EmcyCode.sync_timeout, 0x11),
-}
+
+#: Objects the rig's timing and limits derive from (re-read when written).
+_TIMING = frozenset({0x1006, 0x1016, 0x1017, 0x2F10, 0x2F11, 0x6072, 0x6076})
 
 
 def _perturbed(params: Any, fields: tuple[str, ...], spread: float, rng: random.Random) -> Any:
@@ -55,32 +62,32 @@ def _perturbed(params: Any, fields: tuple[str, ...], spread: float, rng: random.
     return dataclasses.replace(params, **changes)
 
 
-class RigNode:
+class RigNode(DriveFaults):
     """All drive nodes of one rig, with the plant they drive.
 
-    :param setup: plant, SYNC rate, seed and rig settings.
+    :param setup: plant, power-on cycle period, seed and rig settings.
+    :param locked_period_us: if set, the drives refuse any other cycle period (``canrig rig --rate``).
     """
 
-    def __init__(self, setup: RigSetup) -> None:
+    def __init__(self, setup: RigSetup, locked_period_us: int | None = None) -> None:
         self.setup = setup
-        self.period_s = setup.period_s
         self.rng = random.Random(setup.seed)
-        params = _perturbed(setup.plant_params, getattr(setup.plant_params, "UNCERTAIN", ()),
-                            setup.rig.param_spread, self.rng)
+        params = _perturbed(
+            setup.plant_params, getattr(setup.plant_params, "UNCERTAIN", ()), setup.rig.param_spread, self.rng
+        )
         self.plant = make_plant(setup.plant, params)
         self.frames = RigFrames(self.plant.node_ids)
         self.drives = {n: Drive(n, peak) for n, peak in zip(self.plant.node_ids, self.plant.peak_torque_nm)}
-        self.watchdogs = {n: DriveWatchdog(setup.rig.command_timeout_syncs, setup.rig.heartbeat_timeout_syncs)
-                          for n in self.drives}
+        self.watchdogs = {
+            n: DriveWatchdog(setup.rig.command_timeout_syncs, setup.rig.heartbeat_timeout_syncs) for n in self.drives
+        }
         #: Every fault: ``time_s`` (rig time), ``node``, ``code``, ``reason``, ``periods_to_zero_torque``.
-        self.faults: list[dict[str, Any]] = []
-        self.substeps = setup.rig.substeps or default_substeps(setup.plant, self.period_s)
+        self.faults: list[Fault] = []
+        self._auto_substeps = setup.rig.substeps == 0 or setup.substeps_auto
         #: A plant's own unrolled RK4 (identical arithmetic, faster), if it has one; ``None``: the
-        #: generic :func:`~rig_sim.integrate.integrate` on ``plant.rhs``.
+        #: generic :func:`~canrig.rig_sim.integrate.integrate` on ``plant.rhs``.
         self.advance = getattr(self.plant, "advance", None)
         self._noise = setup.rig.encoder_noise_counts
-        self._status_every = setup.rig.status_every
-        self._heartbeat_every = setup.rig.heartbeat_every
         self.nmt_state = NmtState.pre_operational
         self.x: list[float] = self.plant.initial_state()
         #: Periods elapsed since the first SYNC.
@@ -98,6 +105,78 @@ class RigNode:
         self.late_commands = 0
         self.missing_commands = 0
         self.duplicate_syncs = 0
+        #: Per node: error history (newest first, 0x1003), error register (0x1001), last samples.
+        self.error_history: dict[int, list[int]] = {n: [] for n in self.drives}
+        self.error_register: dict[int, int] = {n: 0 for n in self.drives}
+        self.counts: dict[int, list[int]] = {n: [0, 0] for n in self.drives}
+        self._guard_toggle: dict[int, int] = {n: 0 for n in self.drives}
+        self._sdo_out: list[can.Message] = []
+        self.od = {
+            n: DriveDictionary(n, self._is_operational, self._written_by(n), locked_period_us) for n in self.drives
+        }
+        for n, od in self.od.items():
+            od.live.update(live_objects(self, n))
+            power_on(od, setup, self.plant.feedback_role)
+        self._configure()
+
+    # -- configuration from the object dictionaries ----------------------------------------
+    def _is_operational(self) -> bool:
+        return self.nmt_state is NmtState.operational
+
+    def _configure(self) -> None:
+        """Take timing, limits and PDO layouts from the dictionaries (power-on, NMT start)."""
+        self._configure_timing()
+        self._configure_pdos()
+
+    def _configure_timing(self) -> None:
+        self.timing: BusTiming = read_timing(self.od, self.setup.rig.sync_timeout_periods)
+        self.period_s = self.timing.period_s
+        self.substeps = self.setup.rig.substeps
+        if self._auto_substeps:
+            self.substeps = default_substeps(self.setup.plant, self.period_s)
+        for n, wd in self.watchdogs.items():
+            wd.heartbeat_timeout = self.timing.consumer_syncs(n) if self.timing.lockstep else 0
+        self.nm_per_permille = {n: int(od.get(0x6076)) / 1e6 for n, od in self.od.items()}
+        for n, drive in self.drives.items():
+            peak = self.plant.peak_torque_nm[self.plant.node_ids.index(n)]
+            drive.peak_torque_nm = min(peak, int(self.od[n].get(0x6072)) * self.nm_per_permille[n])
+
+    def _configure_pdos(self) -> None:
+        self._status_tx: list[TxPdo] = []
+        self._feedback_tx: list[TxPdo] = []
+        rpdos = []
+        for n, od in self.od.items():
+            for layout in read_layouts(od):
+                if layout.kind == "rpdo":
+                    rpdos.append((layout.codec, n, self._rpdo_entry(layout)))
+                elif layout.carries_statusword:
+                    self._status_tx.append(tx_pdo(self, layout))
+                else:
+                    self._feedback_tx.append(tx_pdo(self, layout))
+        self.frames.set_rpdos(rpdos)
+
+    def _rpdo_entry(self, layout: Layout) -> tuple[int | None, int | None, int | None]:
+        return layout.position(TARGET_TORQUE), layout.position(CONTROLWORD), layout.position(COUNTER_OBJECT)
+
+    def _written_by(self, node: int) -> Callable[[int, int, int], None]:
+        def on_write(index: int, subindex: int, value: int) -> None:
+            if index in RIG_WIDE:
+                for other, od in self.od.items():
+                    if other != node:
+                        od.set(index, subindex, value)
+            if index == 0x6040:
+                self._sdo_out.extend(self._on_controlword(node, value))
+            elif index == 0x1003 and subindex == 0:
+                self.error_history[node].clear()
+            if index in _TIMING:
+                self._configure_timing()
+
+        return on_write
+
+    @property
+    def sync_timeout_s(self) -> float:
+        """Wall time without SYNC after which enabled drives fault (s), as the bus configured it."""
+        return self.timing.sync_timeout_s
 
     @property
     def t(self) -> float:
@@ -122,26 +201,37 @@ class RigNode:
             self.rejected[exc.reason] += 1
             return []
         if rx is None:
+            if msg.is_remote_frame and msg.arbitration_id - 0x700 in self.drives:
+                self.rx[f"NODE_GUARDING_{msg.arbitration_id - 0x700}"] += 1
+                return [self._guard_reply(msg.arbitration_id - 0x700)]
             self.ignored += 1
             return []
-        self.rx[rx.name] += 1
-        kind = rx.kind
+        kind, node, values, name, entry = rx
+        self.rx[name] += 1
         if kind == "sync":
-            return self._on_sync(int(rx.values[0]))
-        if kind == "torque":
-            self._on_torque(rx.node, float(rx.values[0]), int(rx.values[1]))
-            return []
-        if kind == "controlword":
-            return self._on_controlword(rx.node, int(rx.values[0]))
+            return self._on_sync(int(values[SYNC_COUNTER]))
+        if kind == "rpdo":
+            return self._on_rpdo(node, values, entry)
+        if kind == "sdo":
+            self._sdo_out = []
+            try:
+                out = self.od[node].sdo_request(values[0])
+            except Exception:  # noqa: BLE001 - canopen's server fails on e.g. a segment before any initiate
+                data = bytes(values[0])  # CiA 301: abort the transfer (general error), naming the request's object
+                abort = bytes([0x80]) + data[1:4] + (0x08000000).to_bytes(4, "little")
+                return [can.Message(arbitration_id=0x580 + node, data=abort, is_extended_id=False)]
+            return out + self._sdo_out
         if kind == "nmt":
-            return self._on_nmt(int(rx.values[0]), int(rx.values[1]))
+            return self._on_nmt(int(values[NMT_COMMAND]), int(values[NMT_NODE_ID]))
         for wd in self.watchdogs.values():  # the controller's heartbeat
             wd.heartbeat()
         return []
 
     # -- handlers ---------------------------------------------------------------------------
     def _on_sync(self, counter: int) -> list[can.Message]:
-        if not 1 <= counter <= 240:
+        if counter == -1:  # a SYNC without counter (CiA 301, 0x1019 = 0): the next one
+            counter = self.last_counter % SYNC_COUNTER_MAX + 1
+        if not 1 <= counter <= SYNC_COUNTER_MAX:
             self.rejected["range"] += 1
             return []
         if self.syncs:
@@ -149,23 +239,25 @@ class RigNode:
             if elapsed == 0:
                 self.duplicate_syncs += 1
                 return []
-            u = [self.drives[n].torque_nm for n in self.plant.node_ids]
+            drives = self.drives  # in plant.node_ids order (built so; a reset replaces values only)
+            u = [d.torque_nm for d in drives.values()]
             if self.advance is not None:
                 self.x = self.advance(self.x, u, elapsed * self.period_s, elapsed * self.substeps)
             else:
-                self.x = integrate(self.plant.rhs, self.t, self.x, u, elapsed * self.period_s,
-                                   elapsed * self.substeps)
+                self.x = integrate(self.plant.rhs, self.t, self.x, u, elapsed * self.period_s, elapsed * self.substeps)
             self.physics_steps += elapsed * self.substeps
             self.periods += elapsed
-            for n, drive in self.drives.items():
-                torque = self._pending.pop(n, None)
+            pending, watchdogs, periods = self._pending, self.watchdogs, self.periods
+            for n, drive in drives.items():
+                torque = pending.pop(n, None)
                 if torque is not None:
                     drive.latch(torque)
                 elif drive.enabled:
                     self.missing_commands += 1
-                reason = self.watchdogs[n].on_sync(drive.enabled, torque is not None, elapsed, self.periods)
+                wd = watchdogs[n]
+                reason = wd.on_sync(drive.enabled, torque is not None, elapsed, periods)
                 if reason:
-                    self._fault(n, reason, self.periods - self.watchdogs[n].last_valid_period)
+                    self._fault(n, reason, periods - wd.last_valid_period)
         self.syncs += 1
         self.last_counter = counter
         if self.nmt_state is not NmtState.operational:
@@ -173,77 +265,47 @@ class RigNode:
             return []
         return self._tick_frames(counter)
 
-    # -- faults -----------------------------------------------------------------------------
-    def _fault(self, node: int, reason: str, periods_to_zero: float) -> None:
-        code, register = FAULT_CODES[reason]
-        self.drives[node].fault(int(code))
-        self.faults.append({"time_s": self.t, "node": node, "code": f"0x{int(code):04X}", "reason": reason,
-                            "periods_to_zero_torque": periods_to_zero})
-        self._emcy.append(self.frames.emcy(node, int(code), register, self.last_counter,
-                                           min(int(periods_to_zero), 0xFFFFFFFF)))
-
-    def sync_lost(self, wall_since_sync_s: float) -> list[can.Message]:
-        """The I/O layer saw no SYNC for *wall_since_sync_s* seconds: fault every enabled drive.
-
-        :returns: EMCY and STATUS frames to send (if operational).
-        """
-        for n, drive in self.drives.items():
-            if drive.enabled:
-                extra = wall_since_sync_s / self.period_s
-                self._fault(n, "sync_loss", self.periods - self.watchdogs[n].last_valid_period + extra)
-        return self._fault_frames()
-
-    def bus_lost(self, detail: str) -> None:
-        """The bus connection failed: every enabled drive faults (nothing can be sent)."""
-        for n, drive in self.drives.items():
-            if drive.enabled:
-                self._fault(n, "bus_lost", self.periods - self.watchdogs[n].last_valid_period)
-                self.faults[-1]["detail"] = detail
-        self._emcy.clear()
-
-    @property
-    def any_enabled(self) -> bool:
-        """Some drive is in operation enabled (the SYNC-loss watchdog is armed)."""
-        return any(d.enabled for d in self.drives.values())
-
-    def _fault_frames(self) -> list[can.Message]:
-        out = list(self._emcy) if self.nmt_state is NmtState.operational else []
-        self._emcy.clear()
-        if self.nmt_state is NmtState.operational:
-            out += [self._status_frame(n) for n in self.drives if self.drives[n].statusword != self._reported_status[n]]
+    def _on_rpdo(
+        self, node: int, values: tuple[Any, ...], entry: tuple[int | None, int | None, int | None]
+    ) -> list[can.Message]:
+        torque_at, cw_at, counter_at = entry
+        out: list[can.Message] = []
+        if cw_at is not None:
+            out = self._on_controlword(node, int(values[cw_at]))
+        if torque_at is not None:
+            if counter_at is not None and int(values[counter_at]) != self.last_counter:
+                # answers an older SYNC: it arrived after the next SYNC went out
+                self.late_commands += 1
+            else:
+                self._pending[node] = values[torque_at] * self.nm_per_permille[node]
         return out
 
     def _tick_frames(self, counter: int) -> list[can.Message]:
-        out: list[can.Message] = list(self._emcy)
-        self._emcy.clear()
+        emcy = self._emcy
+        out: list[can.Message] = []
+        if emcy:
+            out += emcy
+            emcy.clear()
         k = self.syncs - 1
-        due_status = k % self._status_every == 0
-        for n, drive in self.drives.items():
-            if due_status or drive.statusword != self._reported_status[n]:
-                out.append(self._status_frame(n))
-        if k % self._heartbeat_every == 0:
-            out.extend(self.frames.heartbeat(n, self.nmt_state) for n in self.drives)
-        out.extend(self._feedback(counter))
+        reported = self._reported_status
+        for pdo in self._status_tx:
+            n = pdo.node
+            word = self.drives[n].statusword
+            if (pdo.every and k % pdo.every == 0) or word != reported[n]:
+                out.append(pdo.frame(None, counter))
+                reported[n] = word
+        beats = self.timing.heartbeat_syncs
+        out.extend(self.frames.heartbeat(n, self.nmt_state) for n in self.drives if beats[n] and k % beats[n] == 0)
+        out.extend(self._feedback(counter, k))
         return out
 
-    def _feedback(self, counter: int) -> list[can.Message]:
+    def _feedback(self, counter: int, k: int) -> list[can.Message]:
         angles = self.plant.sensor_angles(self.x)
-        out = []
         noise, rng = self._noise, self.rng
         for n, node_angles, encs in zip(self.plant.node_ids, angles, self.plant.encoders):
-            counts = [enc.counts(a, noise, rng) for enc, a in zip(encs, node_angles)]
-            if self.plant.feedback_role == "encoders":
-                out.append(self.frames.encoders(n, counts[0], counts[1], counter))
-            else:
-                out.append(self.frames.joint_position(n, counts[0], counter))
-        return out
-
-    def _on_torque(self, node: int, torque_nm: float, counter: int) -> None:
-        if counter != self.last_counter:
-            # answers an older SYNC: it arrived after the next SYNC went out
-            self.late_commands += 1
-            return
-        self._pending[node] = torque_nm
+            self.counts[n] = [enc.counts(a, noise, rng) for enc, a in zip(encs, node_angles)]
+        counts = self.counts
+        return [pdo.frame(counts[pdo.node], counter) for pdo in self._feedback_tx if pdo.every and k % pdo.every == 0]
 
     def _on_controlword(self, node: int, controlword: int) -> list[can.Message]:
         drive = self.drives[node]
@@ -251,25 +313,32 @@ class RigNode:
         drive.apply_controlword(controlword)
         if drive.enabled and before != drive.statusword:
             self.watchdogs[node].reset(self.periods)
+        if drive.error_code == 0:
+            self.error_register[node] = 0
         if drive.statusword != before and self.nmt_state is NmtState.operational:
-            return [self._status_frame(node)]
+            return self._status_frames(node)
         return []
 
-    def _status_frame(self, node: int) -> can.Message:
-        drive = self.drives[node]
-        word = drive.statusword
-        self._reported_status[node] = word
-        return self.frames.status(node, word, drive.torque_nm, drive.error_code, self.last_counter)
+    def _status_frames(self, node: int) -> list[can.Message]:
+        self._reported_status[node] = self.drives[node].statusword
+        return [pdo.frame(None, self.last_counter) for pdo in self._status_tx if pdo.node == node]
+
+    def _guard_reply(self, node: int) -> can.Message:
+        """Node guarding (CiA 301): the NMT state with a toggle bit, on a remote frame 0x700+n."""
+        toggle = self._guard_toggle[node]
+        self._guard_toggle[node] ^= 0x80
+        return can.Message(arbitration_id=0x700 + node, data=[toggle | int(self.nmt_state)], is_extended_id=False)
 
     def _on_nmt(self, command: int, node: int) -> list[can.Message]:
         if node != 0 and node not in self.drives:
             return []
         if command == NMT.start:
             was = self.nmt_state
+            self._configure()  # the PDOs as the master mapped them
             self.nmt_state = NmtState.operational
             if was is not NmtState.operational:
                 # CiA 301: event-driven TPDOs go out once on entering operational
-                return [self._status_frame(n) for n in self.drives]
+                return [f for n in self.drives for f in self._status_frames(n)]
         elif command == NMT.stop:
             self.nmt_state = NmtState.stopped
         elif command == NMT.enter_pre_operational:
@@ -277,6 +346,10 @@ class RigNode:
         elif command in (NMT.reset_node, NMT.reset_communication):
             for n in self.drives:
                 self.drives[n] = Drive(n, self.drives[n].peak_torque_nm)
+                power_on(self.od[n], self.setup, self.plant.feedback_role, command == NMT.reset_communication)
+                self.error_register[n] = 0
+            self.nmt_state = NmtState.pre_operational
+            self._configure()
             return self.boot()
         else:
             self.rejected["range"] += 1
@@ -297,5 +370,5 @@ class RigNode:
             "frames_rejected": dict(sorted(self.rejected.items())),
             "frames_ignored": self.ignored,
             "saturations": {str(n): d.saturations for n, d in self.drives.items()},
-            "faults": list(self.faults),
+            "faults": [f.to_json() for f in self.faults],
         }

@@ -9,10 +9,12 @@ Per drive, counted in SYNC periods so lockstep runs stay deterministic:
   operation enabled -> fault (EMCY 0x8130 heartbeat error); 0 disables it.
 
 The SYNC-loss watchdog needs wall time, so it lives in the I/O layer
-(:class:`rig_sim.service.RigService`), which calls :meth:`rig_sim.node.RigNode.sync_lost`.
+(:class:`canrig.rig_sim.service.RigService`), which calls :meth:`canrig.rig_sim.node.RigNode.sync_lost`.
 """
 
 from __future__ import annotations
+
+from canrig.runtime.faults import FaultReason
 
 __all__ = ["DriveWatchdog"]
 
@@ -40,10 +42,11 @@ class DriveWatchdog:
         """The controller's heartbeat arrived."""
         self.since_heartbeat = 0
 
-    def on_sync(self, enabled: bool, got_command: bool, elapsed: int, periods: int) -> str | None:
+    def on_sync(self, enabled: bool, got_command: bool, elapsed: int, periods: int) -> FaultReason | None:
         """Account one SYNC (*elapsed* periods since the previous one).
 
-        :returns: ``"command_timeout"`` or ``"heartbeat_lost"`` when the drive must fault, else ``None``.
+        :returns: :attr:`~FaultReason.COMMAND_TIMEOUT` or :attr:`~FaultReason.HEARTBEAT_LOST` when the drive must
+            fault, else ``None``.
         """
         if not enabled:
             self.reset(periods)
@@ -55,7 +58,7 @@ class DriveWatchdog:
             self.since_command += elapsed
         self.since_heartbeat += elapsed
         if self.since_command >= self.command_timeout:
-            return "command_timeout"
+            return FaultReason.COMMAND_TIMEOUT
         if self.heartbeat_timeout and self.since_heartbeat > self.heartbeat_timeout:
-            return "heartbeat_lost"
+            return FaultReason.HEARTBEAT_LOST
         return None

@@ -1,14 +1,19 @@
-"""Shared fixtures: a fresh virtual channel per test, the codec, data files, ready-made runs."""
+"""Shared fixtures: a fresh virtual channel per test, the codec, data files, ready-made runs, and the
+SocketCAN plumbing (the ``socketcan`` marker's skip, the ``vcan`` and ``can_utils`` fixtures;
+docs/socketcan.md)."""
 
 from __future__ import annotations
 
+import os
+import shutil
 import uuid
 from pathlib import Path
 
 import can
 import pytest
 
-from dbc.codec import get_codec
+from canrig.dbc.codec import get_codec
+from canrig.tools.buses import socketcan_unavailable
 
 DATA = Path(__file__).parent / "data"
 
@@ -44,8 +49,76 @@ def codec():
 @pytest.fixture(scope="session")
 def sea_run(tmp_path_factory):
     """One 5 s lockstep SEA rise-fir run with the default configuration (shared, read-only)."""
-    from tools import session
-    from tools.runconfig import resolve
+    from canrig.tools import session
+    from canrig.tools.runconfig import resolve
 
     out = tmp_path_factory.mktemp("sea-rise-fir")
     return session.run(resolve(None, {"plant": "sea", "law": "rise-fir", "duration_s": 5.0}), out)
+
+
+# -- SocketCAN -------------------------------------------------------------------------------------
+#: Set by `make test-socketcan` inside its VM: there a SocketCAN test that cannot run is a failure.
+IN_VM = os.environ.get("CANRIG_VM") == "1"
+SETUP_HINT = (
+    "run `make test-socketcan` (these tests in a VM), or on Linux with vcan: sudo modprobe vcan; "
+    "sudo ip link add dev {ch} type vcan; sudo ip link set up {ch}"
+)
+
+
+def socketcan_skip_reason(channel: str = "vcan0") -> str | None:
+    """Why the SocketCAN tests cannot use *channel* here, with how to run them, or ``None``."""
+    why = socketcan_unavailable(channel)
+    return None if why is None else f"SocketCAN: {why}; {SETUP_HINT.format(ch=channel)}"
+
+
+#: Where SocketCAN tests live: the VM collects only these files (collecting the whole suite under
+#: software emulation costs minutes), so a ``socketcan`` test anywhere else is an error.
+SOCKETCAN_FILES = "test_socketcan_*.py"
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests that use the ``vcan`` fixture are ``socketcan`` tests; ``socketcan`` tests skip (fail
+    in the VM) where vcan0 cannot be opened, and must live in :data:`SOCKETCAN_FILES`."""
+    reason = None
+    misplaced = []
+    for item in items:
+        if "vcan" in getattr(item, "fixturenames", ()) and item.get_closest_marker("socketcan") is None:
+            item.add_marker(pytest.mark.socketcan)
+        if item.get_closest_marker("socketcan") is not None and not item.path.match(SOCKETCAN_FILES):
+            misplaced.append(item.nodeid)
+        if item.get_closest_marker("socketcan") is not None and not IN_VM:
+            reason = reason or socketcan_skip_reason("vcan0") or ""
+            if reason:
+                item.add_marker(pytest.mark.skip(reason=reason))
+    if misplaced:
+        raise pytest.UsageError(
+            f"SocketCAN tests must live in tests/{SOCKETCAN_FILES} (the files `make test-socketcan` runs in "
+            f"its VM): {', '.join(misplaced)}"
+        )
+
+
+@pytest.fixture
+def vcan(request) -> str:
+    """A SocketCAN channel with a vcan interface up: ``vcan0``, or another one by indirect
+    parametrisation (``@pytest.mark.parametrize("vcan", ["vcan1"], indirect=True)``). The test
+    skips where it cannot be opened (fails inside `make test-socketcan`'s VM)."""
+    channel = getattr(request, "param", "vcan0")
+    reason = socketcan_skip_reason(channel)
+    if reason:
+        if IN_VM:
+            pytest.fail(reason)
+        pytest.skip(reason)
+    return channel
+
+
+@pytest.fixture
+def can_utils() -> dict[str, str]:
+    """Paths of can-utils' ``candump`` and ``cansend`` (skips where they are not installed)."""
+    tools = {name: shutil.which(name) for name in ("candump", "cansend")}
+    missing = [n for n, p in tools.items() if p is None]
+    if missing:
+        msg = f"can-utils not installed ({', '.join(missing)} missing): apt-get install can-utils"
+        if IN_VM:
+            pytest.fail(msg)
+        pytest.skip(msg)
+    return {n: str(p) for n, p in tools.items()}

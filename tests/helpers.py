@@ -9,3 +9,92 @@ def sigint_default() -> None:
     """``preexec_fn`` for a child that must see Ctrl-C: a shell that started the test run in the
     background ignores SIGINT, the child would inherit that and never raise KeyboardInterrupt."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def at_a_rate_the_machine_keeps(run, rates=(200.0, 100.0, 50.0)):
+    """``run(rate)`` at each rate in turn until a run missed no deadline; returns ``(rate, result)``.
+
+    For properties that hold only when real time kept up (a real-time trace equals the lockstep one):
+    on a busy machine the rate is lowered instead of skipping the test, and if even the lowest rate
+    missed, the test fails, naming every attempt. *run* returns ``(result, missed)``. Not below 50 Hz:
+    the SEA's laws are tuned for 1 kHz and go unstable (implausible feedback) at 20 Hz.
+    """
+    attempts = []
+    for rate in rates:
+        result, missed = run(rate)
+        if not missed:
+            return rate, result
+        attempts.append(f"{rate:g} Hz: {missed}")
+    raise AssertionError("every rate missed deadlines: " + "; ".join(attempts))
+
+
+class LineReader:
+    """Reads a text pipe in a thread: :meth:`wait` blocks until a line matches (an event, with a
+    timeout that only matters when something is broken), :meth:`text` is everything, once closed."""
+
+    def __init__(self, stream) -> None:
+        import threading
+
+        self.lines: list[str] = []
+        self._cond = threading.Condition()
+        self._closed = False
+        self._thread = threading.Thread(target=self._pump, args=(stream,), daemon=True)
+        self._thread.start()
+
+    def _pump(self, stream) -> None:
+        for line in stream:
+            with self._cond:
+                self.lines.append(line)
+                self._cond.notify_all()
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+
+    def wait(self, pattern: str, timeout_s: float = 120.0) -> str:
+        import re
+        import time
+
+        regex, end = re.compile(pattern), time.monotonic() + timeout_s
+        with self._cond:
+            while True:
+                for line in self.lines:
+                    if regex.search(line):
+                        return line
+                left = end - time.monotonic()
+                if self._closed or left <= 0:
+                    raise AssertionError(f"no line matching {pattern!r} (closed: {self._closed}): {self.lines!r}")
+                self._cond.wait(min(left, 1.0))
+
+    def text(self, timeout_s: float = 120.0) -> str:
+        self._thread.join(timeout_s)
+        return "".join(self.lines)
+
+
+def assert_drives_shut_down_last(frames, node_ids=(1,)) -> None:
+    """The trace of an interrupted run ends with the drives' shut-down: after the last shut-down
+    controlword (0x300 + node) the controller sent nothing, and each drive's last statusword
+    (0x280 + node, the trace's last frame for the last node) says it left *operation enabled*.
+
+    Between the controlword and that statusword the drive's frames of the tick the interrupt cut
+    may still arrive (its status and encoders answering the SYNC already out): the safe stop goes
+    out at once, without waiting for them.
+    """
+    from canrig.dbc.canopen import Controlword, PowerState, power_state
+    from canrig.dbc.codec import get_codec
+
+    codec = get_codec()
+    ids = [f.arbitration_id for f in frames]
+    controller_ids = {mc.frame_id for mc in codec.by_name.values() if "CONTROLLER" in mc.message.senders}
+    for node in node_ids:
+        cw_id, status_id = 0x300 + node, 0x280 + node
+        assert cw_id in ids, f"no controlword of node {node} in the trace"
+        last_cw = len(ids) - 1 - ids[::-1].index(cw_id)
+        cw = codec.by_id[cw_id].decode(frames[last_cw].data)
+        assert int(cw[0]) == Controlword.shutdown, f"last controlword of node {node} is 0x{int(cw[0]):04X}"
+        after = ids[last_cw + 1 :]
+        assert not controller_ids & set(after), [hex(i) for i in after]
+        assert status_id in after, f"node {node}: no statusword after the shut-down: {[hex(i) for i in after]}"
+        last_status = len(ids) - 1 - ids[::-1].index(status_id)
+        sw = int(codec.by_id[status_id].decode(frames[last_status].data)[0])
+        assert power_state(sw) is not PowerState.OPERATION_ENABLED, f"node {node}: statusword 0x{sw:04X}"
+    assert ids[-1] == 0x280 + node_ids[-1], [hex(i) for i in ids[-4:]]

@@ -22,26 +22,51 @@ def imported_modules(package: str) -> set[tuple[str, str]]:
     return found
 
 
-@pytest.mark.parametrize("package,forbidden", [("firmware_py", ("rig_sim", "tools")),
-                                               ("rig_sim", ("firmware_py", "tools")),
-                                               ("dbc", ("firmware_py", "rig_sim", "tools"))])
+@pytest.mark.parametrize(
+    ("package", "forbidden"),
+    [
+        ("firmware_py", ("rig_sim", "tools")),
+        ("rig_sim", ("firmware_py", "tools")),
+        ("dbc", ("firmware_py", "rig_sim", "tools")),
+        ("runtime", ("firmware_py", "rig_sim", "tools")),
+    ],
+)
 def test_no_cross_imports(package, forbidden):
-    bad = [(f, m) for f, m in imported_modules(package) if m.split(".")[0] in forbidden]
+    bad = [(f, m) for f, m in imported_modules(package) if _package_of(m) in forbidden]
     assert bad == []
 
 
+def _package_of(module: str) -> str:
+    """``canrig.rig_sim.node`` -> ``rig_sim``; a bare ``rig_sim`` (the pre-namespace name) too."""
+    parts = module.split(".")
+    return parts[1] if parts[0] == "canrig" and len(parts) > 1 else parts[0]
+
+
 def test_the_dbc_is_loaded_in_one_place():
-    users = [p for p in ROOT.rglob("*.py") if ".venv" not in p.parts and "tests" not in p.parts
-             and "load_file(" in p.read_text()]
+    users = [
+        p
+        for p in ROOT.rglob("*.py")
+        if not {".venv", "tests", "mutants"} & set(p.relative_to(ROOT).parts) and "load_file(" in p.read_text()
+    ]
     assert [p.relative_to(ROOT).as_posix() for p in users] == ["dbc/__init__.py"]
 
 
 def test_no_wall_clock_in_pure_modules():
-    pure = ["firmware_py/laws", "firmware_py/plan", "firmware_py/estimate.py", "firmware_py/feedback.py",
-            "firmware_py/limit.py", "firmware_py/apps", "rig_sim/plants", "rig_sim/integrate.py",
-            "rig_sim/node.py", "rig_sim/drive.py", "rig_sim/encoders.py"]
+    pure = [
+        "firmware_py/laws",
+        "firmware_py/plan",
+        "firmware_py/estimate.py",
+        "firmware_py/feedback.py",
+        "firmware_py/limit.py",
+        "firmware_py/apps",
+        "rig_sim/plants",
+        "rig_sim/integrate.py",
+        "rig_sim/node.py",
+        "rig_sim/drive.py",
+        "rig_sim/encoders.py",
+    ]
     for rel in pure:
         p = ROOT / rel
-        for f in ([p] if p.is_file() else p.rglob("*.py")):
+        for f in [p] if p.is_file() else p.rglob("*.py"):
             text = f.read_text()
             assert "import time" not in text and "datetime" not in text, f

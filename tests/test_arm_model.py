@@ -1,4 +1,4 @@
-"""The two-link arm (SPEC 1.2): M symmetric positive definite, M' = C + C^T, energy conserved
+"""The two-link arm (docs/design.md, 'The two-link arm'): M symmetric positive definite, M' = C + C^T, energy conserved
 without friction and torque; the rig's physics and the controller's model agree."""
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dbc.configfile import ParamError
-from firmware_py.models.arm2 import Arm2Model
-from rig_sim.integrate import integrate
-from rig_sim.plants.arm2 import Arm2Params, Arm2Plant
+from canrig.firmware_py.models.arm2 import Arm2Model
+from canrig.rig_sim.integrate import integrate
+from canrig.rig_sim.plants.arm2 import Arm2Params, Arm2Plant
+from canrig.runtime.configfile import ParamError
 
 angle = st.floats(-2 * math.pi, 2 * math.pi)
 speed = st.floats(-5.0, 5.0)
@@ -28,8 +28,9 @@ def _rig_mass(q2: float) -> np.ndarray:
     return np.array([[m11, m12], [m12, m22]])
 
 
-@pytest.mark.parametrize("mass", [_rig_mass, lambda q2: np.array(MODEL.mass_matrix((0.0, q2)))],
-                         ids=["rig", "firmware"])
+@pytest.mark.parametrize(
+    "mass", [_rig_mass, lambda q2: np.array(MODEL.mass_matrix((0.0, q2)))], ids=["rig", "firmware"]
+)
 @settings(max_examples=100, deadline=None)
 @given(q2=angle)
 def test_mass_matrix_symmetric_positive_definite(mass, q2):
@@ -83,10 +84,14 @@ def test_controller_model_inverts_the_rig_physics(q1, q2, v1, v2, t1, t2):
 def test_gravity_is_the_gradient_of_the_potential():
     h = 1e-6
     for q in [(0.3, 0.4), (-1.0, 2.0), (2.0, -0.5)]:
+
         def pot(a, b):
             return PLANT.energy([a, b, 0.0, 0.0])
-        grad = ((pot(q[0] + h, q[1]) - pot(q[0] - h, q[1])) / (2 * h),
-                (pot(q[0], q[1] + h) - pot(q[0], q[1] - h)) / (2 * h))
+
+        grad = (
+            (pot(q[0] + h, q[1]) - pot(q[0] - h, q[1])) / (2 * h),
+            (pot(q[0], q[1] + h) - pot(q[0], q[1] - h)) / (2 * h),
+        )
         assert grad == pytest.approx(PLANT.gravity(*q), abs=1e-6)
         assert MODEL.gravity(q) == pytest.approx(PLANT.gravity(*q), abs=1e-12)
 

@@ -5,15 +5,16 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 
 import pytest
 
-from dbc import load_database
-from dbc.codec import get_codec
-from tools.bench.codec import sample_values
-from tools.bench.timing import TimingPlan, best_per_call_ns
-from tools.busload import bus_load
-from tools.cli.main import main
+from canrig.dbc import load_database
+from canrig.dbc.busload import bus_load
+from canrig.dbc.codec import get_codec
+from canrig.tools.bench.codec import sample_values
+from canrig.tools.bench.timing import TimingPlan, best_per_call_ns
+from canrig.tools.cli.main import main
 
 MESSAGES = [m.name for m in load_database().messages]
 
@@ -35,17 +36,39 @@ def test_bench_writes_the_json_keys(quick_bench):
     for name, ratio in data["codec_speedup"].items():
         assert set(ratio) == {"encode", "decode"} and ratio["encode"] > 0 and ratio["decode"] > 0, name
         us = data["codec_us"][name]
-        assert ratio["encode"] == pytest.approx(us["cantools"]["encode"] / us["compiled"]["encode"], rel=0.01)
-    assert data["bus_load_pct"] == {"sea": pytest.approx(bus_load("sea").load_pct, abs=1e-3),
-                                    "arm2": pytest.approx(bus_load("arm2").load_pct, abs=1e-3)}
+        # what was measured is the codec both ends use: its strategy for this layout, every contender
+        assert us["strategy"] == get_codec()[name].backend, name
+        assert set(us) == {"strategy", "cantools", "compiled", "bits"}
+        assert all(us[b][d] > 0 for b in ("cantools", "compiled", "bits") for d in ("encode", "decode")), name
+    assert data["bus_load_pct"] == {
+        "sea": pytest.approx(bus_load("sea").load_pct, abs=1e-3),
+        "arm2": pytest.approx(bus_load("arm2").load_pct, abs=1e-3),
+    }
     assert data["bench"]["quick"] is True
 
 
 def test_bench_prints_both_tables(quick_bench):
     _, out, text = quick_bench
     assert "codec: us per frame" in text and "bus load: worst case" in text
+    data = json.loads(out.read_text())
     for name in MESSAGES:
         assert f"\n{name} " in text
+        # the printed row is the JSON's measurement (not another one), to the printed precision
+        row = next(line for line in text.splitlines() if line.startswith(f"{name} ")).split()
+        us, ratio = data["codec_us"][name], data["codec_speedup"][name]
+        assert row[1] == us["strategy"]
+        printed = [float(x) for x in row[2:]]
+        want = [us[b]["encode"] for b in ("cantools", "compiled", "bits")] + [ratio["encode"]]
+        want += [us[b]["decode"] for b in ("cantools", "compiled", "bits")] + [ratio["decode"]]
+        assert printed == pytest.approx(want, abs=0.051), name
+    # the footer names the slowest message per direction: its JSON speed-up is the smallest (the
+    # JSON is rounded to 0.01, so a message within 0.01 of the smallest may be the one named)
+    foot = re.search(r"slowest speed-up: encode ([\d.]+)x \((\w+)\), decode ([\d.]+)x \((\w+)\)", text)
+    assert foot, text
+    for direction, value, name in (("encode", *foot.group(1, 2)), ("decode", *foot.group(3, 4))):
+        smallest = min(v[direction] for v in data["codec_speedup"].values())
+        assert data["codec_speedup"][name][direction] <= smallest + 0.01, (direction, name)
+        assert float(value) == pytest.approx(data["codec_speedup"][name][direction], abs=0.051)
     assert "sea       309.80   30.98" in text and "arm2      493.95   49.40" in text
     assert f"json: {out}" in text
 
@@ -66,3 +89,26 @@ def test_best_per_call_measures_every_contender():
     plan = TimingPlan(repeat=2, target_ns=200_000)
     got = best_per_call_ns({"a": (abs, -1), "b": (str, 5)}, plan)
     assert set(got) == {"a", "b"} and all(t > 0 for t in got.values())
+
+
+def test_bench_json_has_the_lockstep_ratios_and_the_digest_check(quick_bench):
+    _, out, text = quick_bench
+    data = json.loads(out.read_text())
+    for key in ("sea_rise_fir", "arm2_atan"):
+        assert data["digest_check"][key]["ok"], data["digest_check"][key]
+        assert set(data["lockstep_ticks_per_s_by_bus"][key]) == {"direct", "direct, no trace", "virtual"}
+        assert data["lockstep_vs_raw_bus"][key] > 0 and data["lockstep_vs_raw_bus_cpu"][key] > 0
+        assert 0 <= data["recorder_pct_of_tick"][key] < 100
+    assert "digest check, direct vs virtual: sea_rise_fir identical" in text
+
+
+def test_bench_sweep_compares_workers_side_by_side(tmp_path):
+    pytest.importorskip("distributed")
+    out = tmp_path / "sweep.json"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(["bench", "--sweep", "--quick", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert set(data["sweep_runs_per_s"]) == {"local, 1 worker", "local, 2 workers", "dask LocalCluster, 2 workers"}
+    assert all(c["identical_rows"] for c in data["sweep_scaling"]["contenders"].values())
+    assert "sweep scaling" in printed.getvalue()

@@ -6,11 +6,11 @@ import math
 
 import pytest
 
-from dbc.errors import ContractError
-from dbc.schedule import cyclic_schedule, every_syncs, plant_messages, plants
-from firmware_py.config import ControllerParams
-from rig_sim.config import RigParams
-from tools.busload import bus_load, config_overrides, frame_bits_worst_case
+from canrig.dbc.busload import bus_load, config_overrides, frame_bits_worst_case
+from canrig.dbc.errors import ContractError
+from canrig.dbc.schedule import cyclic_schedule, every_syncs, plant_messages, plants
+from canrig.firmware_py.config import ControllerParams
+from canrig.rig_sim.config import RigParams
 
 # 47 + 8n + floor((34 + 8n - 1) / 4), by hand: n=0: 47+0+8, n=1: 55+10, n=4: 79+16, n=5: 87+18, n=8: 111+24
 BITS = [55, 65, 75, 85, 95, 105, 115, 125, 135]
@@ -18,21 +18,34 @@ BITS = [55, 65, 75, 85, 95, 105, 115, 125, 135]
 
 def test_worst_case_frame_bits():
     assert [frame_bits_worst_case(n) for n in range(9)] == BITS
-    with pytest.raises(ValueError, match="0..8"):
+    with pytest.raises(ValueError, match=r"0\.\.8"):
         frame_bits_worst_case(9)
 
 
 def test_plants_and_their_cyclic_frames_come_from_the_dbc():
     assert plants() == ("arm2", "sea")
     assert {(m.name, m.every_syncs) for m in cyclic_schedule("sea")} == {
-        ("SYNC", 1), ("ENCODERS_1", 1), ("TORQUE_COMMAND_1", 1), ("STATUS_1", 10),
-        ("HEARTBEAT_1", 100), ("HEARTBEAT_CONTROLLER", 100)}
+        ("SYNC", 1),
+        ("ENCODERS_1", 1),
+        ("TORQUE_COMMAND_1", 1),
+        ("STATUS_1", 10),
+        ("HEARTBEAT_1", 100),
+        ("HEARTBEAT_CONTROLLER", 100),
+    }
     assert {(m.name, m.every_syncs) for m in cyclic_schedule("arm2")} == {
-        ("SYNC", 1), ("JOINT_POSITION_1", 1), ("JOINT_POSITION_2", 1), ("TORQUE_COMMAND_1", 1),
-        ("TORQUE_COMMAND_2", 1), ("STATUS_1", 10), ("STATUS_2", 10), ("HEARTBEAT_1", 100),
-        ("HEARTBEAT_2", 100), ("HEARTBEAT_CONTROLLER", 100)}
+        ("SYNC", 1),
+        ("JOINT_POSITION_1", 1),
+        ("JOINT_POSITION_2", 1),
+        ("TORQUE_COMMAND_1", 1),
+        ("TORQUE_COMMAND_2", 1),
+        ("STATUS_1", 10),
+        ("STATUS_2", 10),
+        ("HEARTBEAT_1", 100),
+        ("HEARTBEAT_2", 100),
+        ("HEARTBEAT_CONTROLLER", 100),
+    }
     events = {m.name for m in plant_messages("sea") if m.every_syncs == 0}
-    assert events == {"NMT", "EMCY_1", "CONTROLWORD_1"}
+    assert events == {"NMT", "EMCY_1", "CONTROLWORD_1", "SDO_REQUEST_1", "SDO_RESPONSE_1"}
 
 
 def test_sea_load_by_hand():
@@ -71,7 +84,7 @@ def test_a_configuration_overrides_the_schedule():
 
 
 def test_bad_requests_are_named():
-    with pytest.raises(ContractError, match="plant 'arm3'.*arm2, sea"):
+    with pytest.raises(ContractError, match=r"plant 'arm3'.*arm2, sea"):
         bus_load("arm3")
     with pytest.raises(ValueError, match="ENCODERS_2"):
         bus_load("sea", every={"ENCODERS_2": 1})

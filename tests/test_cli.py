@@ -8,12 +8,13 @@ import sys
 
 import pytest
 
-from tools.cli.main import main
+from canrig.tools.cli.main import main
 
 
 def canrig(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "tools.cli.main", *args], capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "canrig.tools.cli.main", *args], capture_output=True, text=True, timeout=timeout
+    )
 
 
 def test_help_lists_subcommands():
@@ -88,8 +89,9 @@ def test_config_toml_reproduces_the_run_and_flags_override(tmp_path):
     assert m2["trace_digest"] == m1["trace_digest"] and m2["seed"] == 3
     assert (again / "config.toml").read_text() == (first / "config.toml").read_text()
     short = tmp_path / "short"
-    assert main(["run", "--config", str(first / "config.toml"), "--duration", "0.2", "--out", str(short),
-                 "--quiet"]) == 0
+    assert (
+        main(["run", "--config", str(first / "config.toml"), "--duration", "0.2", "--out", str(short), "--quiet"]) == 0
+    )
     m3 = json.loads((short / "metrics.json").read_text())
     assert m3["ticks"] == 200 and m3["duration_s"] == 0.2
 

@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 
-from tools import session
-from tools.recorder import digest_frames
-from tools.runconfig import resolve
+from canrig.tools import session
+from canrig.tools.recorder import digest_frames
+from canrig.tools.runconfig import resolve
 
 HALF_DEG = math.radians(0.5)
 
@@ -35,13 +35,36 @@ def test_run_folder_contents(sea_run):
     for name in ("metrics.json", "trace.log", "config.toml", "samples.csv", "plot.png"):
         assert (out / name).stat().st_size > 0, name
     m = json.loads((out / "metrics.json").read_text())
-    for key in ("plant", "law", "mode", "rate_hz", "duration_s", "ticks", "deadline_misses", "trace_digest",
-                "faults", "frames", "joints"):
+    for key in (
+        "plant",
+        "law",
+        "mode",
+        "rate_hz",
+        "duration_s",
+        "ticks",
+        "deadline_misses",
+        "trace_digest",
+        "faults",
+        "frames",
+        "joints",
+    ):
         assert key in m, key
     assert set(m["frames"]) >= {"sent", "received", "rejected"}
-    for key in ("name", "target_rad", "settling_time_s", "overshoot_rad", "residual_pp_rad",
-                "steady_state_error_rad", "peak_demand_nm", "peak_torque_nm", "torque_limit_nm", "limit_hit",
-                "rms_error_rad", "rms_error_after_2s_rad", "max_error_after_2s_rad"):
+    for key in (
+        "name",
+        "target_rad",
+        "settling_time_s",
+        "overshoot_rad",
+        "residual_pp_rad",
+        "steady_state_error_rad",
+        "peak_demand_nm",
+        "peak_torque_nm",
+        "torque_limit_nm",
+        "limit_hit",
+        "rms_error_rad",
+        "rms_error_after_2s_rad",
+        "max_error_after_2s_rad",
+    ):
         assert key in m["joints"][0], key
     assert m["faults"] == [] and m["frames"]["rejected"] == {}
     assert m["frames"]["sent"]["SYNC"] == 5000 and m["frames"]["received"]["ENCODERS_1"] == 5000
@@ -68,7 +91,8 @@ def test_same_seed_same_digest_with_noise(tmp_path):
         doc = r.doc
         doc["rig"]["encoder_noise_counts"] = 2.0
         cfg = tmp_path / f"{sub}.toml"
-        from tools.runconfig import write_config
+        from canrig.tools.runconfig import write_config
+
         write_config(doc, cfg)
         return session.run(resolve(cfg), tmp_path / sub).metrics["trace_digest"]
 

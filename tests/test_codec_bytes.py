@@ -6,16 +6,17 @@ The CRC bytes below were computed by hand with the bit-by-bit CRC-8/SAE-J1850 of
 
 from __future__ import annotations
 
-from functools import lru_cache
+import struct
+from functools import cache
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dbc import message
-from dbc.codec import BACKENDS, get_codec
-from dbc.e2e import CRC8_RESIDUE, crc8, crc8_continue, crc8_id_seed
-from dbc.errors import FrameError
+from canrig.dbc import message
+from canrig.dbc.codec import BACKENDS, get_codec
+from canrig.dbc.e2e import CRC8_RESIDUE, crc8, crc8_continue, crc8_id_seed
+from canrig.dbc.errors import FrameError
 
 
 def bitwise_crc8(data: bytes) -> int:
@@ -55,12 +56,31 @@ def test_bitwise_crc_matches_the_catalogue():
     assert bitwise_crc8(b"123456789") == 0x4B
 
 
+#: The unprotected messages' layouts as struct formats, read off the DBC by hand (little-endian):
+#: NMT command u8, node id u8; HEARTBEAT_n state u8; SYNC counter u8; EMCY error code u16,
+#: error register u8, SYNC counter u8, detail u32.
+UNPROTECTED = {"NMT": "<BB", "HEARTBEAT_CONTROLLER": "<B", "SYNC": "<B", "EMCY_1": "<HBBI"}
+
+
 @pytest.mark.parametrize("name,values,payload", FRAMES)
 def test_crc_bytes_of_the_table_are_hand_computed(name, values, payload):
+    """A protected frame's last byte is the hand-computed CRC; an unprotected one has no CRC
+    byte at all: every byte is its values, packed as the hand-written layout says."""
     mc = get_codec()[name]
     data = bytes.fromhex(payload)
     if mc.protected:
+        assert name not in UNPROTECTED
         assert data[-1] == bitwise_crc8(mc.frame_id.to_bytes(2, "little") + data[:-1])
+    else:
+        assert "crc" not in [s.name for s in message(name).signals]
+        assert data == struct.pack(UNPROTECTED[name], *values)
+
+
+def test_every_message_is_protected_but_the_unprotected_four():
+    unprotected = {mc.name for mc in get_codec().by_name.values() if not mc.protected}
+    assert unprotected == {"NMT", "SYNC", "HEARTBEAT_CONTROLLER", "HEARTBEAT_1", "HEARTBEAT_2", "EMCY_1", "EMCY_2"} | {
+        f"SDO_{d}_{n}" for d in ("REQUEST", "RESPONSE") for n in (1, 2)
+    }
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -88,7 +108,7 @@ def test_rejections_name_the_reason(backend):
         mc.encode((0.0, 241))
 
 
-@lru_cache(maxsize=None)
+@cache
 def cantools_torque_table() -> tuple[list, list]:
     """cantools' decoding of every raw torque, and its encoding of every raw and half step."""
     msg = message("TORQUE_COMMAND_1")

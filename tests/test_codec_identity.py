@@ -23,11 +23,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dbc import load_database
-from dbc.codec import Codec
-from dbc.compiled import CompiledMessageCodec
-from dbc.e2e import crc8
-from dbc.errors import ContractError, FrameError
+from canrig.dbc import load_database
+from canrig.dbc.codec import Codec
+from canrig.dbc.compiled import CompiledMessageCodec
+from canrig.dbc.e2e import crc8
+from canrig.dbc.errors import ContractError, FrameError
 
 LAYOUTS = Path(__file__).parent / "data" / "layouts.dbc"
 DATABASES = {
@@ -67,7 +67,7 @@ def physical(sig) -> st.SearchStrategy:
     on_grid = st.integers(r_lo, r_hi).map(lambda r: r * sc + off)
     half = st.integers(r_lo, r_hi - 1).map(lambda r: (r + 0.5) * sc + off).filter(lambda v: lo <= v <= hi)
     ints = st.integers(math.ceil(lo), math.floor(hi))
-    return st.one_of(parts + [on_grid, half, ints])
+    return st.one_of([*parts, on_grid, half, ints])
 
 
 def outside(sig) -> st.SearchStrategy:
@@ -149,7 +149,7 @@ def test_encode_is_cantools(key, backend, name):
 
 @pytest.mark.parametrize("key,backend,name", [c for c in CASES if c[0] == "canrig" or c[2] != "UNBOUNDED"])
 def test_encode_refuses_like_cantools(key, backend, name):
-    msg, mc, ref, sigs = _case(key, backend, name)
+    _msg, mc, ref, sigs = _case(key, backend, name)
     bad = [i for i, s in enumerate(sigs) if s.minimum is not None or s.maximum is not None or not s.conversion.is_float]
 
     @settings(max_examples=EXAMPLES // 4, deadline=None)
@@ -169,7 +169,7 @@ def test_encode_refuses_like_cantools(key, backend, name):
 
 @pytest.mark.parametrize("key,backend,name", CASES)
 def test_decode_is_cantools(key, backend, name):
-    msg, mc, ref, sigs = _case(key, backend, name)
+    msg, mc, ref, _sigs = _case(key, backend, name)
     body = msg.length - 1 if mc.protected else msg.length
 
     @settings(max_examples=EXAMPLES, deadline=None)
@@ -186,7 +186,7 @@ def test_decode_is_cantools(key, backend, name):
 
 @pytest.mark.parametrize("key,backend,name", CASES)
 def test_decode_of_arbitrary_bytes_agrees(key, backend, name):
-    msg, mc, ref, sigs = _case(key, backend, name)
+    msg, mc, ref, _sigs = _case(key, backend, name)
 
     @settings(max_examples=EXAMPLES, deadline=None)
     @given(st.one_of(st.binary(min_size=msg.length, max_size=msg.length), st.binary(max_size=9)))

@@ -10,21 +10,55 @@ import pytest
 
 CASES = [
     ("unknown key", "[controller.rise]\nl1 = 5.0\ngamma = 1.0\n", 3, "unknown key controller.rise.gamma"),
-    ("wrong type", "[controller.rise]\nbeta = \"ten\"\n", 2, "controller.rise.beta = 'ten': must be a finite number"),
+    ("wrong type", '[controller.rise]\nbeta = "ten"\n', 2, "controller.rise.beta = 'ten': must be a finite number"),
     ("rate not positive", "[run]\nrate_hz = 0.0\n", 2, "run.rate_hz = 0.0: must be in [10, 10000] Hz"),
-    ("period not positive", "[controller.trajectory]\naccel_time_s = 0.0\n", 2,
-     "controller.trajectory.accel_time_s = 0.0: must be > 0"),
-    ("timeout not positive", "[controller]\nresponse_timeout_s = -1.0\n", 2,
-     "controller.response_timeout_s = -1.0: must be > 0"),
-    ("RISE alpha", "[controller.rise]\nalpha = 0.5\n", 2, "controller.rise.alpha = 0.5: must be > 1/2 (eq. 32 of Yin 2018)"),
+    (
+        "period not positive",
+        "[controller.trajectory]\naccel_time_s = 0.0\n",
+        2,
+        "controller.trajectory.accel_time_s = 0.0: must be > 0",
+    ),
+    (
+        "timeout not positive",
+        "[controller]\nresponse_timeout_s = -1.0\n",
+        2,
+        "controller.response_timeout_s = -1.0: must be > 0",
+    ),
+    (
+        "RISE alpha",
+        "[controller.rise]\nalpha = 0.5\n",
+        2,
+        "controller.rise.alpha = 0.5: must be > 1/2 (eq. 32 of Yin 2018)",
+    ),
     ("RISE l1", "[controller.rise]\nl1 = 0.3\n", 2, "controller.rise.l1 = 0.3: must be > 1/2 (eq. 32 of Yin 2018)"),
-    ("saturated Ke", '[run]\nplant = "arm2"\nlaw = "atan"\n\n[controller.atan]\nke = [0.5, 2.0]\n', 6,
-     "controller.atan.ke = [0.5, 2.0]: every value must be >= 1 (eq. 3 of Liu 2009)"),
-    ("saturated Kxi", '[run]\nplant = "arm2"\nlaw = "atan"\n\n[controller.atan]\nkxi = [3.0, 0.9]\n', 6,
-     "controller.atan.kxi = [3.0, 0.9]: every value must be >= 1"),
+    (
+        "saturated Ke",
+        '[run]\nplant = "arm2"\nlaw = "atan"\n\n[controller.atan]\nke = [0.5, 2.0]\n',
+        6,
+        "controller.atan.ke = [0.5, 2.0]: every value must be >= 1 (eq. 3 of Liu 2009)",
+    ),
+    (
+        "saturated Kxi",
+        '[run]\nplant = "arm2"\nlaw = "atan"\n\n[controller.atan]\nkxi = [3.0, 0.9]\n',
+        6,
+        "controller.atan.kxi = [3.0, 0.9]: every value must be >= 1",
+    ),
     ("fault spec", '[run]\nfaults = ["drop=1.5"]\n', 2, "probability 1.5 must be in [0, 1]"),
     ("watchdog", "[rig]\ncommand_timeout_syncs = 0\n", 2, "rig.command_timeout_syncs = 0: must be >= 1"),
     ("hold", "[controller]\nhold_ticks = -1\n", 2, "controller.hold_ticks = -1: must be >= 0"),
+    (
+        "lockstep SYNC loss past its object",
+        "[rig]\nlockstep_sync_timeout_s = 61.0\n",
+        2,
+        "rig.lockstep_sync_timeout_s = 61.0: the drive stores it in object 0x2F11:00 (Lockstep SYNC-loss time)"
+        " as 61000 ms, which holds 1..60000 ms",
+    ),
+    (
+        "heartbeat consumer past 16 bits",
+        "[run]\nrate_hz = 100.0\n[rig]\nheartbeat_timeout_syncs = 7000\n",
+        4,
+        "rig.heartbeat_timeout_syncs = 7000: the drive stores it in object 0x1016:01",
+    ),
 ]
 
 
@@ -32,8 +66,12 @@ CASES = [
 def test_refused_with_file_line_key_value_condition(tmp_path, name, text, line, message):
     cfg = tmp_path / "bad.toml"
     cfg.write_text(text)
-    res = subprocess.run([sys.executable, "-m", "tools.cli.main", "run", "--config", str(cfg), "--out",
-                          str(tmp_path / "out")], capture_output=True, text=True, timeout=60)
+    res = subprocess.run(
+        [sys.executable, "-m", "canrig.tools.cli.main", "run", "--config", str(cfg), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert res.returncode == 2, res.stderr
     err = res.stderr.strip()
     assert err.count("\n") == 0 and "Traceback" not in err

@@ -11,18 +11,19 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dbc import DBC_PATH, load_database
-from dbc.e2e import counter_delta, crc8, sync_counter
-from dbc.errors import FrameError
-from firmware_py.encode import make_sync_frame, make_torque_frame
+from canrig.dbc import DBC_PATH, load_database
+from canrig.dbc.e2e import counter_delta, crc8, sync_counter
+from canrig.dbc.errors import FrameError
+from canrig.firmware_py.encode import make_sync_frame, make_torque_frame
 
 DB = load_database()
 MESSAGES = [m.name for m in DB.messages]
 
 
 def test_cantools_dump_reads_the_dbc():
-    res = subprocess.run([sys.executable, "-m", "cantools", "dump", str(DBC_PATH)],
-                         capture_output=True, text=True, timeout=60)
+    res = subprocess.run(
+        [sys.executable, "-m", "cantools", "dump", str(DBC_PATH)], capture_output=True, text=True, timeout=60
+    )
     assert res.returncode == 0, res.stderr
     for name in ("SYNC", "ENCODERS_1", "TORQUE_COMMAND_2", "STATUS_1", "EMCY_2", "HEARTBEAT_1", "NMT"):
         assert name in res.stdout
@@ -135,7 +136,7 @@ def test_sync_counter_cia301():
 
 
 def test_value_tables_come_from_the_dbc():
-    from dbc.canopen import NMT, Controlword
+    from canrig.dbc.canopen import NMT, Controlword
 
     assert int(NMT.start) == 1 and int(Controlword.enable_operation) == 0x0F
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from dbc.canopen import Controlword, PowerState, StatusBits, power_state
-from rig_sim.drive import Drive
+from canrig.dbc.canopen import Controlword, PowerState, StatusBits, power_state
+from canrig.rig_sim.drive import Drive
 
 
 def enabled_drive(peak=20.0):

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_py.feedback import UnwrappedAngle
-from rig_sim.encoders import AbsoluteEncoder, IncrementalEncoder
+from canrig.firmware_py.feedback import UnwrappedAngle
+from canrig.rig_sim.encoders import AbsoluteEncoder, IncrementalEncoder
 
 TWO_PI = 2 * math.pi
 

@@ -1,14 +1,14 @@
 """The fault matrix: each injected fault with its expected outcome, and the torque invariant.
 
 Every case is a seeded, reproducible lockstep run (tools/faultmatrix.py holds the cases; run
-``python -m tools.faultmatrix`` for the table).
+``python -m canrig.tools.faultmatrix`` for the table).
 """
 
 from __future__ import annotations
 
 import pytest
 
-from tools.faultmatrix import CASES, run_case
+from canrig.tools.faultmatrix import CASES, run_case
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.spec for c in CASES])
@@ -51,11 +51,22 @@ def test_same_seed_same_faults(tmp_path):
 
 
 def test_arm_encoder_spike_is_rejected_and_held(tmp_path):
-    from tools import session
-    from tools.runconfig import resolve
+    from canrig.tools import session
+    from canrig.tools.runconfig import resolve
 
-    out = session.run(resolve(None, {"plant": "arm2", "law": "atan", "duration_s": 1.0, "seed": 1,
-                                     "faults": ("spike=0.5:20000@JOINT_POSITION_2",)}), tmp_path / "arm")
+    out = session.run(
+        resolve(
+            None,
+            {
+                "plant": "arm2",
+                "law": "atan",
+                "duration_s": 1.0,
+                "seed": 1,
+                "faults": ("spike=0.5:20000@JOINT_POSITION_2",),
+            },
+        ),
+        tmp_path / "arm",
+    )
     m = out.metrics
     assert out.exit_code == 0 and m["faults_injected"] == {"rig:spike": 1}
     assert m["frames"]["rejected"] == {"implausible": 1} and m["held_ticks"] == 1

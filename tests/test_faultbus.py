@@ -5,8 +5,8 @@ from __future__ import annotations
 import can
 import pytest
 
-from dbc.codec import get_codec
-from dbc.faultbus import FaultyBus, parse_fault
+from canrig.dbc.codec import get_codec
+from canrig.runtime.faultbus import FaultyBus, parse_fault
 
 CODEC = get_codec()
 
@@ -16,11 +16,19 @@ def enc_frame(k: int, motor: int = 1000) -> can.Message:
     return can.Message(arbitration_id=mc.frame_id, data=mc.encode((motor + k, 0, k % 240 + 1)), is_extended_id=False)
 
 
-@pytest.mark.parametrize("text,error", [
-    ("drp=1", "unknown kind 'drp'"), ("drop=2", "must be in [0, 1]"), ("burst=0.1", "burst takes P:L"),
-    ("ctrl:stuck=1:1", "rig side only"), ("x:drop=0.1", "side 'x'"), ("drop", "expected KIND=ARGS"),
-    ("drop=0.1@NOPE", "no DBC message named 'NOPE'"), ("burst=0.1:0", "integer >= 1"),
-])
+@pytest.mark.parametrize(
+    "text,error",
+    [
+        ("drp=1", "unknown kind 'drp'"),
+        ("drop=2", "must be in [0, 1]"),
+        ("burst=0.1", "burst takes P:L"),
+        ("ctrl:stuck=1:1", "rig side only"),
+        ("x:drop=0.1", "side 'x'"),
+        ("drop", "expected KIND=ARGS"),
+        ("drop=0.1@NOPE", "no DBC message named 'NOPE'"),
+        ("burst=0.1:0", "integer >= 1"),
+    ],
+)
 def test_bad_specs_name_the_problem(text, error):
     with pytest.raises(ValueError, match=error.replace("[", r"\[").replace("]", r"\]")):
         parse_fault(text)
@@ -91,7 +99,7 @@ def test_stuck_and_spike_keep_frames_valid():
 
 def test_message_filter():
     sync = can.Message(arbitration_id=0x080, data=b"\x01", is_extended_id=False)
-    out, inj = run_through(["drop=1@ENCODERS_1"], [enc_frame(0), sync])
+    out, _inj = run_through(["drop=1@ENCODERS_1"], [enc_frame(0), sync])
     assert [m.arbitration_id for m in out] == [0x080]
 
 
@@ -101,3 +109,21 @@ def test_seeded():
     b, _ = run_through(["drop=0.2"], frames, seed=5)
     c, _ = run_through(["drop=0.2"], frames, seed=6)
     assert [bytes(m.data) for m in a] == [bytes(m.data) for m in b] != [bytes(m.data) for m in c]
+
+
+def test_discard_held_drops_what_shutdown_would_flush():
+    """A replay ends where its recorded run ended: the frames a delay injector still holds were
+    never delivered then, so :meth:`FaultyBus.discard_held` forgets them (shutdown alone sends them)."""
+    frames = [enc_frame(k) for k in range(3)]
+    ch = "fb-discard"
+    inner, listener = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
+    bus = FaultyBus(inner, [parse_fault("delay=1:5")], seed=0, period_s=0.001)
+    for f in frames:
+        bus.send(f)  # each held until 5 more frames of this node: none out yet
+    assert listener.recv(0.0) is None
+    assert bus.discard_held() == 3
+    bus.shutdown()
+    assert listener.recv(0.0) is None and inner._is_shutdown
+    listener.shutdown()
+    out, _inj = run_through(["delay=1:5"], frames)  # without discarding: all three go out at shutdown
+    assert [bytes(m.data) for m in out] == [bytes(f.data) for f in frames]

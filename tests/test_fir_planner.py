@@ -1,4 +1,5 @@
-"""FIR-DF planner (SPEC 3.1, eqs. 6-18 of Yin 2018): coefficients, amplitude response, derivatives."""
+"""FIR-DF planner (docs/design.md, 'FIR digital-filter planner'; eqs. 6-18 of Yin 2018): coefficients,
+amplitude response, derivatives."""
 
 from __future__ import annotations
 
@@ -7,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from dbc.configfile import ParamError
-from firmware_py.plan.fir import FirParams, FirPlanner, amplitude_response, fir_coefficients
-from firmware_py.plan.trajectory import BangBangTrajectory
+from canrig.firmware_py.plan.fir import FirParams, FirPlanner, amplitude_response, fir_coefficients
+from canrig.firmware_py.plan.trajectory import BangBangTrajectory
+from canrig.runtime.configfile import ParamError
 
 P = FirParams()
 
@@ -44,7 +45,7 @@ def test_unit_gain_at_dc():
 
 
 def test_band_edges_match_spec():
-    """|W| crosses 5 % near 8.8 and 41.4 rad/s (SPEC 3.1)."""
+    """|W| crosses 5 % near 8.8 and 41.4 rad/s (docs/design.md, 'FIR digital-filter planner')."""
     c = fir_coefficients(P)
     w = np.linspace(6.0, 45.0, 39001)
     inside = np.array([abs(amplitude_response(c, x, P.spacing_s)) < 0.05 for x in w])
@@ -77,7 +78,7 @@ def test_planner_rest_to_rest_ends_at_1_6_s():
 def test_planner_derivatives_match_finite_differences(t):
     pl = _planner(0.1, 0.9)
     h = 1e-6
-    pos, vel, acc = pl(t)
+    _pos, vel, acc = pl(t)
     p_plus, v_plus, _ = pl(t + h)
     p_minus, v_minus, _ = pl(t - h)
     assert (p_plus - p_minus) / (2 * h) == pytest.approx(vel, abs=1e-6)
@@ -96,7 +97,7 @@ def test_base_trajectory_eq37_values():
 
 
 def test_motor_target_from_the_static_equilibrium():
-    from firmware_py.apps.sea import SeaTask
+    from canrig.firmware_py.apps.sea import SeaTask
 
     assert SeaTask().motor_target_rad == pytest.approx(0.6 + 6.7 * math.sin(0.6) / 21, abs=1e-12)
     assert SeaTask().motor_target_rad == pytest.approx(0.780, abs=1e-3)

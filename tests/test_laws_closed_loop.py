@@ -1,5 +1,5 @@
-"""Every law on its plant, in lockstep over the virtual bus (SPEC 3): what the issue asks the rig to
-show, measured on real runs."""
+"""Every law on its plant, in lockstep over the virtual bus (docs/design.md, 'Every law, by --law name'):
+what the issue asks the rig to show, measured on real runs."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-from tools import session
-from tools.runconfig import resolve
+from canrig.tools import session
+from canrig.tools.runconfig import resolve
 
 SEA_LAWS = ("rise-fir", "rise-zvdd", "rise", "sgc", "ogc", "esc")
 PD_TYPE = ("sgc", "ogc", "esc")
@@ -21,16 +21,24 @@ PD_TYPE = ("sgc", "ogc", "esc")
 @pytest.fixture(scope="module")
 def sea_runs(tmp_path_factory):
     """3 s of every SEA law (rise-fir too, so every residual has the same window)."""
-    return {law: session.run(resolve(None, {"plant": "sea", "law": law, "duration_s": 3.0}),
-                             tmp_path_factory.mktemp(f"sea-{law}")) for law in SEA_LAWS}
+    return {
+        law: session.run(
+            resolve(None, {"plant": "sea", "law": law, "duration_s": 3.0}), tmp_path_factory.mktemp(f"sea-{law}")
+        )
+        for law in SEA_LAWS
+    }
 
 
 @pytest.fixture(scope="module")
 def arm_runs(tmp_path_factory):
     """3 s of atan and tanh, 0.3 s of linear (its spike is in the first 0.1 s)."""
     durations = {"atan": 3.0, "tanh": 3.0, "linear": 0.3}
-    return {law: session.run(resolve(None, {"plant": "arm2", "law": law, "duration_s": d}),
-                             tmp_path_factory.mktemp(f"arm2-{law}")) for law, d in durations.items()}
+    return {
+        law: session.run(
+            resolve(None, {"plant": "arm2", "law": law, "duration_s": d}), tmp_path_factory.mktemp(f"arm2-{law}")
+        )
+        for law, d in durations.items()
+    }
 
 
 def _cols(outcome):
@@ -84,7 +92,7 @@ def test_regulators_hold_their_set_point_and_log_their_terms(sea_runs):
 def test_esc_newton_counters(sea_runs):
     esc = sea_runs["esc"].metrics["controller"]["esc_newton"]
     assert esc["ticks"] == 3000 and esc["non_converged"] == 0
-    assert 3000 <= esc["total_iterations"] and esc["max_iterations"] <= esc["cap"]
+    assert esc["total_iterations"] >= 3000 and esc["max_iterations"] <= esc["cap"]
     c = _cols(sea_runs["esc"])
     assert c["newton_iterations"].max() == esc["max_iterations"]
     # qb solves G sin qb = K (theta - qb) within the tolerance at every tick
@@ -130,8 +138,9 @@ def test_arm_metrics_are_tracking_metrics(arm_runs):
 
 
 def _canrig(*args):
-    return subprocess.run([sys.executable, "-m", "tools.cli.main", *args], capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "canrig.tools.cli.main", *args], capture_output=True, text=True, timeout=120
+    )
 
 
 def test_refusal_exits_2_naming_joint_bound_and_limit_and_force_runs_it(tmp_path):
@@ -173,17 +182,22 @@ def test_arm_drive_clamps_flags_and_counts_when_the_controller_lets_it(tmp_path)
     law's start-up spike reaches drive 2: it clamps to 20 Nm, sets statusword bit 11 and counts it."""
     import can
 
-    from dbc.codec import get_codec
+    from canrig.dbc.codec import get_codec
 
     cfg = tmp_path / "loose.toml"
-    cfg.write_text('[run]\nplant = "arm2"\nlaw = "linear"\nduration_s = 0.1\n\n'
-                   '[controller.arm2]\ntorque_limit_nm = [120.0, 50.0]\n')
+    cfg.write_text(
+        '[run]\nplant = "arm2"\nlaw = "linear"\nduration_s = 0.1\n\n'
+        "[controller.arm2]\ntorque_limit_nm = [120.0, 50.0]\n"
+    )
     out = session.run(resolve(cfg), tmp_path / "run")
     m = out.metrics
     assert m["completed"]
     assert m["rig"]["saturations"]["2"] > 0 and m["rig"]["saturations"]["1"] == 0
     assert not m["joints"][1]["limit_hit"]  # the controller's limiter did not clamp: the drive did
     status = get_codec()["STATUS_2"]
-    words = [status.decode(bytes(f.data))[0] for f in can.LogReader(str(out.out_dir / "trace.log"))
-             if f.arbitration_id == status.frame_id]
+    words = [
+        status.decode(bytes(f.data))[0]
+        for f in can.LogReader(str(out.out_dir / "trace.log"))
+        if f.arbitration_id == status.frame_id
+    ]
     assert any(w & 0x0800 for w in words) and not (words[-1] & 0x0800)

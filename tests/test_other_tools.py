@@ -4,9 +4,9 @@ python-can's own logger, attached as a third process to a remote bus, records th
 from __future__ import annotations
 
 import gzip
+import json
 import os
 import re
-import json
 import signal
 import socket
 import subprocess
@@ -18,10 +18,10 @@ from pathlib import Path
 import can
 from helpers import sigint_default
 
-from dbc import DBC_PATH, load_database
-from tools import session
-from tools.recorder import digest_frames
-from tools.runconfig import resolve, write_config
+from canrig.dbc import DBC_PATH, load_database
+from canrig.tools import session
+from canrig.tools.recorder import digest_frames
+from canrig.tools.runconfig import resolve, write_config
 
 GOLDEN = Path(__file__).parent / "data" / "traces"
 
@@ -41,8 +41,13 @@ def test_cantools_decodes_every_frame(sea_run):
     line_re = re.compile(r"^\((\S+)\) \S+ ([0-9A-F]{3})#([0-9A-F]*) [TR] :: (\w+)\((.*)\)$")
     for path in _traces(sea_run):
         text = _candump_text(path)
-        res = subprocess.run([sys.executable, "-m", "cantools", "decode", "--single-line", str(DBC_PATH)],
-                             input=text, capture_output=True, text=True, timeout=300)
+        res = subprocess.run(
+            [sys.executable, "-m", "cantools", "decode", "--single-line", str(DBC_PATH)],
+            input=text,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert res.returncode == 0, res.stderr
         out = res.stdout.splitlines()
         assert len(out) == len(text.splitlines()) > 0
@@ -54,10 +59,25 @@ def test_cantools_decodes_every_frame(sea_run):
 
 def test_cantools_plots_a_trace_headless(sea_run, tmp_path):
     png = tmp_path / "plot.png"
-    res = subprocess.run([sys.executable, "-m", "cantools", "plot", str(DBC_PATH), "ENCODERS_1.motor_position", "-",
-                          "TORQUE_COMMAND_1.target_torque", "-o", str(png)],
-                         input=(sea_run.out_dir / "trace.log").read_text(), capture_output=True, text=True,
-                         timeout=300, env={**os.environ, "MPLBACKEND": "Agg"})
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cantools",
+            "plot",
+            str(DBC_PATH),
+            "ENCODERS_1.motor_position",
+            "-",
+            "TORQUE_COMMAND_1.target_torque",
+            "-o",
+            str(png),
+        ],
+        input=(sea_run.out_dir / "trace.log").read_text(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+    )
     assert res.returncode == 0, res.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
@@ -105,14 +125,26 @@ def test_can_logger_on_a_remote_bus_records_what_canrig_records(tmp_path):
     procs: list[subprocess.Popen] = []
     witness = None
     try:
-        server = subprocess.Popen([py, "-c", "from can_remote import RemoteServer; RemoteServer('127.0.0.1', "
-                                   f"{port}, channel='canrig-{uuid.uuid4().hex[:8]}', interface='virtual')"
-                                   ".serve_forever()"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        server = subprocess.Popen(
+            [
+                py,
+                "-c",
+                "from can_remote import RemoteServer; RemoteServer('127.0.0.1', "
+                f"{port}, channel='canrig-{uuid.uuid4().hex[:8]}', interface='virtual')"
+                ".serve_forever()",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
         procs.append(server)
         _wait_for_port(port, server)
-        logger = subprocess.Popen([py, "-m", "can.logger", "-i", "remote", "-c", url, "-f", str(log)],
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                  preexec_fn=sigint_default)
+        logger = subprocess.Popen(
+            [py, "-m", "can.logger", "-i", "remote", "-c", url, "-f", str(log)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            preexec_fn=sigint_default,
+        )
         procs.append(logger)
         for line in logger.stdout:  # "Connected to RemoteBus ...", then "Can Logger (Started on ...)"
             if line.startswith("Can Logger"):
@@ -120,9 +152,28 @@ def test_can_logger_on_a_remote_bus_records_what_canrig_records(tmp_path):
         witness = can.Bus(interface="remote", channel=url)
         # canrig itself on that bus: it starts the rig as a process there and records its own trace
         out = tmp_path / "canrig-run"
-        run = subprocess.run([py, "-m", "tools.cli.main", "run", "--config", str(cfg), "--interface", "remote",
-                              "--channel", url, "--rig", "process", "--out", str(out), "--quiet"],
-                             capture_output=True, text=True, timeout=300)
+        run = subprocess.run(
+            [
+                py,
+                "-m",
+                "canrig.tools.cli.main",
+                "run",
+                "--config",
+                str(cfg),
+                "--interface",
+                "remote",
+                "--channel",
+                url,
+                "--rig",
+                "process",
+                "--out",
+                str(out),
+                "--quiet",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert run.returncode == 0, run.stderr
         own = json.loads((out / "metrics.json").read_text())
         assert own["trace_digest"] == reference.metrics["trace_digest"]
@@ -142,5 +193,6 @@ def test_can_logger_on_a_remote_bus_records_what_canrig_records(tmp_path):
     frames = list(can.LogReader(str(log)))
     assert len(frames) == expected
     assert digest_frames(frames) == reference.metrics["trace_digest"]
-    from tools.replay import replay_trace
+    from canrig.tools.replay import replay_trace
+
     assert replay_trace(log, cfg).identical  # and the logger's trace replays

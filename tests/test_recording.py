@@ -12,12 +12,12 @@ import time
 
 import can
 import pytest
-from helpers import sigint_default
+from helpers import assert_drives_shut_down_last, sigint_default
 
-from tools.cli.main import main
-from tools.interrupts import InterruptGuard
-from tools.recorder import digest_frames, reconcile
-from tools.replay import replay_trace
+from canrig.tools.cli.main import main
+from canrig.tools.interrupts import InterruptGuard
+from canrig.tools.recorder import digest_frames, reconcile
+from canrig.tools.replay import replay_trace
 
 
 @pytest.mark.parametrize("name", ["t.log", "t.log.gz", "t.asc", "t.blf", "t.csv", "sub/dir/t.csv.gz"])
@@ -53,8 +53,9 @@ def test_counts_reconcile_per_message(sea_run):
 
 
 def test_reconcile_names_what_was_lost():
-    r = reconcile({"SYNC": 10, "TORQUE_COMMAND_1": 10}, {"ENCODERS_1": 10}, {"SYNC": 10, "TORQUE_COMMAND_1": 9,
-                                                                          "ENCODERS_1": 10})
+    r = reconcile(
+        {"SYNC": 10, "TORQUE_COMMAND_1": 10}, {"ENCODERS_1": 10}, {"SYNC": 10, "TORQUE_COMMAND_1": 9, "ENCODERS_1": 10}
+    )
     assert not r["ok"] and r["mismatches"] == {"TORQUE_COMMAND_1": {"sent": 10, "recorded": 9}}
     assert (r["sent"], r["recorded"]) == (30, 29)
 
@@ -79,34 +80,41 @@ def test_guard_holds_sigint_until_a_checkpoint():
 
 
 def test_guard_raises_an_undelivered_interrupt_on_exit_and_a_second_one_at_once():
-    with pytest.raises(KeyboardInterrupt):
-        with InterruptGuard() as guard:
-            guard.hold()
-            _sigint()
-            _sigint()  # held: the trace is being flushed
-    with pytest.raises(KeyboardInterrupt):
-        with InterruptGuard() as guard:
-            guard.checkpoint()
-            _sigint()
-            _sigint()  # nothing reached a checkpoint: the user insists
-    with pytest.raises(KeyboardInterrupt):
-        with InterruptGuard():
-            _sigint()  # code without checkpoints: SIGINT acts at once, as without the guard
+    with pytest.raises(KeyboardInterrupt), InterruptGuard() as guard:
+        guard.hold()
+        _sigint()
+        _sigint()  # held: the trace is being flushed
+    with pytest.raises(KeyboardInterrupt), InterruptGuard() as guard:
+        guard.checkpoint()
+        _sigint()
+        _sigint()  # nothing reached a checkpoint: the user insists
+    with pytest.raises(KeyboardInterrupt), InterruptGuard():
+        _sigint()  # code without checkpoints: SIGINT acts at once, as without the guard
 
 
 def _interrupt_a_run(tmp_path, signals: int):
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "tools.cli.main", "run", "--duration", "60", "--out", str(out),
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=sigint_default)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "canrig.tools.cli.main", "run", "--duration", "60", "--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=sigint_default,
+    )
     try:
         deadline = time.monotonic() + 120
         while not ((out / "trace.log").exists() and (out / "trace.log").stat().st_size > 0):
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
             time.sleep(0.05)
-        for _ in range(signals):
-            proc.send_signal(signal.SIGINT)
-            time.sleep(0.02)
+        proc.send_signal(signal.SIGINT)
+        if signals > 1:
+            # the first Ctrl-C took effect once the run folder is being written (metrics.json first,
+            # plot.png last): the others arrive while it is written, and are counted, not obeyed
+            while not (out / "metrics.json").exists() and proc.poll() is None:
+                time.sleep(0.01)
+            for _ in range(signals - 1):
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
@@ -117,7 +125,7 @@ def _interrupt_a_run(tmp_path, signals: int):
 
 @pytest.mark.parametrize("signals", [1, 3])
 def test_ctrl_c_leaves_a_complete_trace_and_run_folder(tmp_path, signals):
-    code, stdout, stderr, out = _interrupt_a_run(tmp_path, signals)
+    code, _stdout, stderr, out = _interrupt_a_run(tmp_path, signals)
     assert code == 130, stderr
     assert "Traceback" not in stderr and "interrupted" in stderr
     for name in ("metrics.json", "config.toml", "samples.csv", "plot.png", "trace.log"):
@@ -127,7 +135,9 @@ def test_ctrl_c_leaves_a_complete_trace_and_run_folder(tmp_path, signals):
     frames = list(can.LogReader(str(out / "trace.log")))
     assert len(frames) == m["trace"]["frames"] and digest_frames(frames) == m["trace_digest"]
     assert m["trace"]["reconciliation"]["ok"], m["trace"]["reconciliation"]
-    assert frames[-2].arbitration_id == 0x301 and frames[-1].arbitration_id == 0x281  # drive shut down
+    # drive shut down: the controlword, then the status answering it last (frames that arrived
+    # after the interrupt are recorded after the controlword: the safe stop goes out at once)
+    assert_drives_shut_down_last(frames)
     report = replay_trace(out / "trace.log")
     # interrupted between two ticks, or during one (its SYNC out, its command not yet computed)
     assert report.identical and report.ticks_compared in (m["ticks"], m["ticks"] + 1)

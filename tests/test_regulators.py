@@ -9,9 +9,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dbc.configfile import ParamError
-from firmware_py.laws.regulators import (EscGains, EscLaw, OgcGains, OgcLaw, SgcGains, SgcLaw,
-                                         solve_link_equilibrium)
+from canrig.firmware_py.laws.regulators import (
+    EscGains,
+    EscLaw,
+    OgcGains,
+    OgcLaw,
+    SgcGains,
+    SgcLaw,
+    solve_link_equilibrium,
+)
+from canrig.runtime.configfile import ParamError
 
 K, G, QD = 21.0, 6.7, 0.6
 THETA_P = QD + G * math.sin(QD) / K  # 0.780148

@@ -18,12 +18,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from firmware_py.encode import CommandFrames
-from rig_sim.frames import RigFrames
-from tools import session
-from tools.cli.main import main
-from tools.replay import replay_trace
-from tools.runconfig import resolve, write_config
+from canrig.firmware_py.encode import CommandFrames
+from canrig.rig_sim.frames import RigFrames
+from canrig.tools import session
+from canrig.tools.cli.main import main
+from canrig.tools.replay import replay_trace
+from canrig.tools.runconfig import resolve, write_config
 
 
 def canrig(*args: str) -> tuple[int, str, str]:
@@ -142,7 +142,9 @@ def test_divergence_report_shows_tick_time_message_bytes_and_signals(short_run, 
     code, out, _ = canrig("replay", str(short_run.out_dir / "trace.log"), "--config", str(cfg))
     assert code == 1
     lines = out.splitlines()
-    assert lines[1].startswith("DIVERGED at tick ") and "(t = 0.0" in lines[1] and "TORQUE_COMMAND_1 differs" in lines[1]
+    assert (
+        lines[1].startswith("DIVERGED at tick ") and "(t = 0.0" in lines[1] and "TORQUE_COMMAND_1 differs" in lines[1]
+    )
     assert lines[2].lstrip().startswith("recorded  201#") and "target_torque=" in lines[2] and "crc=0x" in lines[2]
     assert "trace.log:" in lines[2]
     assert lines[3].lstrip().startswith("produced  201#") and "target_torque=" in lines[3]
@@ -157,7 +159,9 @@ def test_all_lists_every_divergence_and_json_has_them(short_run, tmp_path):
     assert all(d.kind == "changed" for d in every.divergences)
     ticks = [d.tick for d in every.divergences]
     assert ticks == sorted(ticks) and every.ticks_compared == 1000
-    code, out, _ = canrig("replay", str(short_run.out_dir / "trace.log"), "--config", str(cfg), "--all", "--json")
+    code, out, _ = canrig(
+        "replay", str(short_run.out_dir / "trace.log"), "--config", str(cfg), "--all-divergences", "--json"
+    )
     doc = json.loads(out)
     assert code == 1 and doc["result"] == "diverged" and len(doc["divergences"]) == len(every.divergences)
     d0 = doc["divergences"][0]
@@ -168,11 +172,11 @@ def test_all_lists_every_divergence_and_json_has_them(short_run, tmp_path):
 def test_a_missing_and_an_extra_controller_frame(short_run, tmp_path):
     lines = trace_lines(short_run)
     hb = index_of(lines, 100, "77F")
-    without = write_copy(tmp_path / "a", short_run, lines[:hb] + lines[hb + 1:])
+    without = write_copy(tmp_path / "a", short_run, lines[:hb] + lines[hb + 1 :])
     d = replay_trace(without).divergences
     assert [(x.kind, x.tick, x.produced.arbitration_id) for x in d] == [("extra", 100, 0x77F)]
     cmd = index_of(lines, 201, "201")  # a tick without a heartbeat after the command
-    doubled = write_copy(tmp_path / "b", short_run, lines[:cmd + 1] + [lines[cmd]] + lines[cmd + 1:])
+    doubled = write_copy(tmp_path / "b", short_run, [*lines[: cmd + 1], lines[cmd], *lines[cmd + 1 :]])
     d = replay_trace(doubled).divergences
     assert [(x.kind, x.expected_tick, x.expected.line) for x in d] == [("missing", 201, cmd + 2)]
 
@@ -180,8 +184,8 @@ def test_a_missing_and_an_extra_controller_frame(short_run, tmp_path):
 def test_a_recorded_watchdog_fault_replays_identically(short_run, tmp_path):
     # the rig stops answering at tick 300: the controller holds its last command for 2 ticks
     # (hold_ticks), faults on the 3rd, commands zero torque and shuts the drive down
-    from dbc.codec import get_codec
-    from dbc.e2e import sync_counter
+    from canrig.dbc.codec import get_codec
+    from canrig.dbc.e2e import sync_counter
 
     lines = trace_lines(short_run)
     sync = index_of(lines, 300, "080")
@@ -193,14 +197,19 @@ def test_a_recorded_watchdog_fault_replays_identically(short_run, tmp_path):
         return f"({t:.6f}) canrig {msg.arbitration_id:03X}#{msg.data.hex().upper()} {d}"
 
     c300, c301, c302 = sync_counter(300), sync_counter(301), sync_counter(302)
-    tail = [line(0.3001, tx.torque(1, held, c300)), line(0.3002, tx.heartbeat(5)),
-            line(0.301, tx.sync(c301)), line(0.3011, tx.torque(1, held, c301)),
-            line(0.302, tx.sync(c302)), line(0.3021, tx.torque(1, 0.0, c302)),
-            line(0.3022, tx.controlword(1, 6, c302)),
-            line(0.3023, RigFrames((1,)).status(1, 0x0231, 0.0, 0, c302), "R")]
-    report = replay_trace(write_copy(tmp_path, short_run, lines[:sync + 1] + tail))
+    tail = [
+        line(0.3001, tx.torque(1, held, c300)),
+        line(0.3002, tx.heartbeat(5)),
+        line(0.301, tx.sync(c301)),
+        line(0.3011, tx.torque(1, held, c301)),
+        line(0.302, tx.sync(c302)),
+        line(0.3021, tx.torque(1, 0.0, c302)),
+        line(0.3022, tx.controlword(1, 6, c302)),
+        line(0.3023, RigFrames((1,)).status(1, 0x0231, 0.0, 0, c302), "R"),
+    ]
+    report = replay_trace(write_copy(tmp_path, short_run, lines[: sync + 1] + tail))
     assert report.identical, report.divergences
-    assert [f["reason"] for f in report.faults] == ["feedback_lost"] and report.ticks_compared == 303
+    assert [f.reason for f in report.faults] == ["feedback_lost"] and report.ticks_compared == 303
 
 
 def test_a_trace_cut_short_is_compared_up_to_its_end(short_run, tmp_path):
@@ -223,7 +232,7 @@ def test_a_trace_shorter_than_its_metrics_say_is_not_complete(short_run, tmp_pat
 def test_an_unknown_id_is_counted_and_ignored(short_run, tmp_path):
     lines = trace_lines(short_run)
     i = index_of(lines, 400, "181")
-    path = write_copy(tmp_path, short_run, lines[:i] + ["(0.400001) canrig 123#DEADBEEF R"] + lines[i:])
+    path = write_copy(tmp_path, short_run, [*lines[:i], "(0.400001) canrig 123#DEADBEEF R", *lines[i:]])
     report = replay_trace(path)
     assert report.identical and dict(report.unknown_ids) == {"0x123": 1}
     code, out, _ = canrig("replay", str(path))
@@ -262,8 +271,12 @@ def test_a_truncated_line_exits_2_naming_file_and_line_without_a_traceback(short
     lines = trace_lines(short_run)
     lines[41] = lines[41][:20]
     path = write_copy(tmp_path, short_run, lines)
-    res = subprocess.run([sys.executable, "-m", "tools.cli.main", "replay", str(path)], capture_output=True,
-                         text=True, timeout=120)
+    res = subprocess.run(
+        [sys.executable, "-m", "canrig.tools.cli.main", "replay", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 2 and res.stdout == ""
     assert res.stderr.startswith(f"canrig: error: {path}:42: ") and res.stderr.count("\n") == 1
     assert "Traceback" not in res.stderr
@@ -294,12 +307,16 @@ _counter = iter(range(10**9))
 def test_garbage_anywhere_never_raises(tiny, data):
     run, lines, root = tiny
     pos = data.draw(st.integers(0, len(lines)))
-    junk = data.draw(st.one_of(
-        st.text(alphabet=string.printable.translate({ord(c): None for c in "\n\r\x0b\x0c"}), max_size=50),
-        st.builds(lambda i, d: f"(0.01) canrig {i:03X}#{d.hex().upper()}", st.integers(0, 0x7FF), st.binary(max_size=8)),
-        st.just(lines[min(pos, len(lines) - 1)][: data.draw(st.integers(0, 30))]),
-    ))
-    path = write_copy(root / str(next(_counter)), run, lines[:pos] + [junk] + lines[pos:])
+    junk = data.draw(
+        st.one_of(
+            st.text(alphabet=string.printable.translate({ord(c): None for c in "\n\r\x0b\x0c"}), max_size=50),
+            st.builds(
+                lambda i, d: f"(0.01) canrig {i:03X}#{d.hex().upper()}", st.integers(0, 0x7FF), st.binary(max_size=8)
+            ),
+            st.just(lines[min(pos, len(lines) - 1)][: data.draw(st.integers(0, 30))]),
+        )
+    )
+    path = write_copy(root / str(next(_counter)), run, [*lines[:pos], junk, *lines[pos:]])
     code, out, err = canrig("replay", str(path))
     assert code in (0, 1, 2)
     if code == 2:
@@ -308,17 +325,20 @@ def test_garbage_anywhere_never_raises(tiny, data):
         assert out.splitlines()[1].startswith(("IDENTICAL", "DIVERGED"))
 
 
-@pytest.mark.parametrize("topology", [{"rig": "inproc", "bus": "virtual"}, {"rig": "process", "bus": "remote"}],
-                         ids=["inproc-virtual", "process-remote"])
+@pytest.mark.parametrize(
+    "topology",
+    [{"rig": "inproc", "bus": "virtual"}, {"rig": "process", "bus": "remote"}],
+    ids=["inproc-virtual", "process-remote"],
+)
 def test_a_short_real_time_run_replays_identical(tmp_path, topology):
-    """A real-time run (wall-clock deadlines, wall-time stamps) replays identical when it missed no
-    deadline; at 200 Hz a miss is unlikely even on a loaded machine, and if one happens the test says
-    so instead of passing."""
-    out = session.run(resolve(None, {"duration_s": 1.0, "rate_hz": 200.0, "mode": "realtime", **topology}),
-                      tmp_path / "rt")
+    """A real-time run (wall-clock deadlines, wall-time stamps) replays identical, whatever deadlines
+    it missed on this machine (tests/test_replay_realtime.py forces misses)."""
+    out = session.run(
+        resolve(None, {"duration_s": 1.0, "rate_hz": 200.0, "mode": "realtime", **topology}), tmp_path / "rt"
+    )
     m = out.metrics
-    if m["deadline_misses"] or m["late_commands"]:
-        pytest.skip(f"machine too loaded: {m['deadline_misses']} misses, {m['late_commands']} late commands")
     report = replay_trace(out.out_dir / "trace.log")
     assert report.identical, report.divergences[:1]
-    assert report.ticks_compared == m["ticks"] == 200
+    assert report.ticks_compared == report.ticks_in_trace and report.frames_compared == sum(
+        m["frames"]["sent"].values()
+    )

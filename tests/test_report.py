@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import re
 import subprocess
 import sys
 
 import pytest
 
-from rig_sim.plants.sea import SeaParams
-from tools.report import build_report
-from tools.report import plan as plan_mod
-from tools.report.plan import SWEEP_LAWS, SWEEP_SHIFTS, build_plan, inertia_for_shift, nominal_link_frequency
+from canrig.rig_sim.plants.sea import SeaParams
+from canrig.tools.report import build_report
+from canrig.tools.report import plan as plan_mod
+from canrig.tools.report.plan import SWEEP_LAWS, SWEEP_SHIFTS, build_plan, inertia_for_shift, nominal_link_frequency
 
 
 def test_plan_covers_every_law_and_the_sweep():
@@ -43,8 +44,17 @@ def test_whole_pipeline_on_short_runs(tmp_path, monkeypatch):
     for png in re.findall(r"\]\(([^)]+\.png)\)", text):
         assert (tmp_path / png).stat().st_size > 10_000, png
     assert len(re.findall(r"\]\(([^)]+\.png)\)", text)) == 11
-    for key in ("## Paper A", "## Paper B", "### Robustness sweep", "## Misprints", "`rise-fir`", "`atan`",
-                "eq. 4 pointwise", "1 ms", "Coulomb 0.5 Nm"):
+    for key in (
+        "## Paper A",
+        "## Paper B",
+        "### Robustness sweep",
+        "## Misprints",
+        "`rise-fir`",
+        "`atan`",
+        "eq. 4 pointwise",
+        "1 ms",
+        "Coulomb 0.5 Nm",
+    ):
         assert key in text, key
     verdicts = re.findall(r"- \*\*(Held|Partly held|Did not hold[^.]*)\.\*\*", text)
     assert len(verdicts) == 9
@@ -53,6 +63,164 @@ def test_whole_pipeline_on_short_runs(tmp_path, monkeypatch):
 
 
 def test_cli_lists_report():
-    res = subprocess.run([sys.executable, "-m", "tools.cli.main", "report", "--help"], capture_output=True,
-                         text=True, timeout=60)
+    res = subprocess.run(
+        [sys.executable, "-m", "canrig.tools.cli.main", "report", "--help"], capture_output=True, text=True, timeout=60
+    )
     assert res.returncode == 0 and "--out" in res.stdout and "report.md" in res.stdout
+
+
+# -- the verdicts, read: README's published numbers in, README's published verdicts out -------------
+def _sea_rows(**changes):
+    from canrig.tools.report.analysis import SeaRow
+
+    table = {  # README "Paper A, SEA, 5 s, nominal plant": rise, settling, overshoot, residual after 1.6 s
+        "sgc": (0.311, 3.804, 5.843, 2.247),
+        "ogc": (0.331, 4.945, 4.910, 1.840),
+        "esc": (0.326, 3.806, 4.684, 2.241),
+        "rise-zvdd": (1.034, 1.199, 0.037, 0.077),
+        "rise-fir": (1.118, 1.267, 0.202, 0.434),
+        "rise": (0.431, None, 10.112, 13.129),
+    }
+    twists = {"sgc": 0.00, "ogc": 0.05, "esc": 0.09, "rise-zvdd": 0.02, "rise-fir": 0.03, "rise": 0.0}
+    rows = {
+        law: SeaRow(law, r, s, o, 1.6, res, res, twists[law], 0.0, 5.0, False) for law, (r, s, o, res) in table.items()
+    }
+    for law, fields in changes.items():
+        rows[law] = dataclasses.replace(rows[law], **fields)
+    return rows
+
+
+#: README "Robustness sweep": residual after 1.6 s (deg pp) per shift.
+SWEEP = {
+    "rise-fir": [3.246, 0.714, 0.489, 0.434, 0.209, 0.077, 0.044, 0.033, 0.027],
+    "rise-zvdd": [2.620, 0.626, 0.192, 0.077, 0.104, 0.297, 0.489, 0.588, 0.511],
+}
+SHIFTS = [-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5]
+
+
+def test_sea_verdicts_are_the_published_ones():
+    from canrig.tools.report.claims import sea_claims
+
+    claims = sea_claims(_sea_rows(), SHIFTS, SWEEP)
+    assert [c.verdict for c in claims] == [
+        "Partly held",  # inside 0.5 deg from 1.267 s, but 0.434 deg pp remains after 1.6 s
+        "Held",  # PD-type rise ~3.5x faster and ring for 3.8-4.9 s
+        "Did not hold at the nominal frequency",  # ZVDD 0.077 < FIR-DF 0.434
+        "Partly held",  # FIR-DF wins at +20 .. +50 % only
+        "Held",  # twists span 0.09 deg <= 0.8
+    ]
+    assert "+20 %, +30 %, +40 %, +50 %" in claims[3].ours and "ZVDD leaves less at -30 %" in claims[3].ours
+
+
+@pytest.mark.parametrize(
+    "changes,index,verdict",
+    [
+        ({"rise-fir": {"residual_1p6_deg": 0.05}}, 0, "Held"),
+        ({"rise-fir": {"settling_time_s": 1.7}}, 0, "Did not hold"),
+        ({"rise-fir": {"settling_time_s": None}}, 0, "Did not hold"),
+        ({"sgc": {"rise_time_s": 1.2}}, 1, "Partly held"),
+        ({"sgc": {"settling_time_s": 2.0}}, 1, "Partly held"),
+        ({"sgc": {"rise_time_s": 1.2, "settling_time_s": 2.0}}, 1, "Did not hold"),
+        ({"rise-fir": {"residual_1p6_deg": 0.07}}, 2, "Held"),
+        ({"esc": {"final_twist_deg": 0.81}}, 4, "Did not hold"),
+    ],
+)
+def test_a_changed_number_changes_its_verdict(changes, index, verdict):
+    from canrig.tools.report.claims import sea_claims
+
+    assert sea_claims(_sea_rows(**changes), SHIFTS, SWEEP)[index].verdict == verdict
+
+
+def test_sweep_verdict_extremes():
+    from canrig.tools.report.claims import sea_claims
+
+    never = {"rise-fir": [1.0] * 9, "rise-zvdd": [0.5] * 9}
+    always = {"rise-fir": [0.1] * 9, "rise-zvdd": [0.5] * 9}
+    assert sea_claims(_sea_rows(), SHIFTS, never)[3].verdict == "Did not hold"
+    assert "never leaves less residual" in sea_claims(_sea_rows(), SHIFTS, never)[3].ours
+    assert sea_claims(_sea_rows(), SHIFTS, always)[3].verdict == "Held"
+
+
+def _arm_rows(changes=None):
+    from canrig.tools.report.analysis import ArmRow
+
+    table = {  # README "Paper B, two-link arm, 10 s": settling, overshoot, start demand, peak, bound, printed
+        ("linear", 1): (3.710, 0.684, 65.84, 81.01, None, None),
+        ("linear", 2): (0.319, 0.415, 44.33, 44.33, None, None),
+        ("tanh", 1): (3.814, 0.601, 10.20, 80.92, 113.17, 120.05),
+        ("tanh", 2): (0.440, 0.252, 1.23, 5.16, 11.68, 12.74),
+        ("atan", 1): (1.695, 0.514, 11.05, 80.87, 116.59, 123.48),
+        ("atan", 2): (0.287, 0.381, 2.13, 5.17, 14.25, 15.31),
+    }
+    rows = {
+        key: ArmRow(
+            key[0],
+            key[1],
+            s,
+            o,
+            0.1,
+            0.2,
+            d,
+            p,
+            min(p, 120.0 if key[1] == 1 else 20.0),
+            120.0 if key[1] == 1 else 20.0,
+            b,
+            pr,
+            p > (120.0 if key[1] == 1 else 20.0),
+        )
+        for key, (s, o, d, p, b, pr) in table.items()
+    }
+    for key, fields in (changes or {}).items():
+        rows[key] = dataclasses.replace(rows[key], **fields)
+    return rows
+
+
+def test_arm_verdicts_are_the_published_ones():
+    from canrig.tools.report.claims import arm_claims
+
+    claims = arm_claims(_arm_rows())
+    assert [c.verdict for c in claims] == ["Held", "Held", "Partly held", "Partly held"]
+    assert "does not admit the paper's own gains" in claims[3].ours
+
+
+@pytest.mark.parametrize(
+    "changes,index,verdict",
+    [
+        ({("linear", 1): {"start_demand_nm": 60.0}}, 0, "Partly held"),
+        ({("linear", 2): {"start_demand_nm": 19.0}}, 0, "Did not hold"),
+        ({("atan", 2): {"peak_demand_nm": 14.5}}, 1, "Did not hold"),
+        ({("atan", 2): {"overshoot_deg": 0.2}}, 2, "Held"),
+        ({("atan", 1): {"settling_time_s": None}, ("atan", 2): {"overshoot_deg": 0.5}}, 2, "Partly held"),
+        ({("atan", 1): {"printed_bound_nm": 119.0}}, 3, "Held"),
+        ({("atan", 1): {"bound_nm": 121.0}}, 3, "Did not hold"),
+    ],
+)
+def test_a_changed_arm_number_changes_its_verdict(changes, index, verdict):
+    from canrig.tools.report.claims import arm_claims
+
+    assert arm_claims(_arm_rows(changes))[index].verdict == verdict
+
+
+# -- README's promise: a faulted run means no report ------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class _FaultingSpec(plan_mod.RunSpec):
+    """A run whose rig drops every encoder frame: the controller holds 2 ticks and faults."""
+
+    def doc(self):
+        out = super().doc()
+        out["run"]["faults"] = ["drop=1@ENCODERS_1"]
+        return out
+
+
+def test_a_faulted_run_means_exit_1_and_no_report(tmp_path, monkeypatch, capsys):
+    import canrig.tools.report as report_mod
+    from canrig.tools.cli.main import main
+
+    specs = [plan_mod.RunSpec("sea-rise-fir", "sea", "rise-fir", 0.2), _FaultingSpec("sea-sgc", "sea", "sgc", 0.2)]
+    monkeypatch.setattr(report_mod, "build_plan", lambda sweep=True: specs)
+    code = main(["report", "--out", str(tmp_path), "--workers", "1", "--no-sweep"])
+    err = capsys.readouterr().err
+    assert code == 1 and "sea-sgc (exit 1)" in err and "sea-rise-fir" not in err.split("did not complete")[-1]
+    assert not (tmp_path / "report.md").exists() and not list(tmp_path.glob("*.png"))
+    m = json.loads((tmp_path / "runs" / "sea-sgc" / "metrics.json").read_text())
+    assert m["faults"][0]["reason"] == "feedback_lost"  # the run itself is kept, for a look

@@ -1,17 +1,17 @@
-"""The rig node follows the timing contract of SPEC section 2 exactly."""
+"""The rig node follows the timing contract exactly (docs/timing.md, 'One tick')."""
 
 from __future__ import annotations
 
 import can
 import pytest
 
-from dbc.canopen import NMT, Controlword
-from dbc.codec import get_codec
-from dbc.e2e import sync_counter
-from firmware_py.encode import CommandFrames
-from rig_sim.config import RigParams, RigSetup
-from rig_sim.node import RigNode
-from rig_sim.plants.sea import SeaParams
+from canrig.dbc.canopen import NMT, Controlword
+from canrig.dbc.codec import get_codec
+from canrig.dbc.e2e import sync_counter
+from canrig.firmware_py.encode import CommandFrames
+from canrig.rig_sim.config import RigParams, RigSetup
+from canrig.rig_sim.node import RigNode
+from canrig.rig_sim.plants.sea import SeaParams
 
 TX = CommandFrames((1,))
 CODEC = get_codec()
@@ -49,14 +49,14 @@ def test_physics_advances_only_on_sync():
 
 def test_command_takes_effect_at_the_next_sync():
     node = enabled_node()
-    node.handle(TX.sync(sync_counter(0)))               # t = 0, sample
-    node.handle(TX.torque(1, 5.0, sync_counter(0)))     # command 0 answers SYNC 0
+    node.handle(TX.sync(sync_counter(0)))  # t = 0, sample
+    node.handle(TX.torque(1, 5.0, sync_counter(0)))  # command 0 answers SYNC 0
     assert node.drives[1].torque_nm == 0.0
-    node.handle(TX.sync(sync_counter(1)))               # physics [0, T] with 0 Nm, then latch 5 Nm
+    node.handle(TX.sync(sync_counter(1)))  # physics [0, T] with 0 Nm, then latch 5 Nm
     assert node.x == [0.0, 0.0, 0.0, 0.0]
     assert node.drives[1].torque_nm == 5.0
     node.handle(TX.torque(1, 5.0, sync_counter(1)))
-    node.handle(TX.sync(sync_counter(2)))               # physics [T, 2T] with 5 Nm
+    node.handle(TX.sync(sync_counter(2)))  # physics [T, 2T] with 5 Nm
     assert node.x[2] > 0.0 and node.x[3] > 0.0
     assert node.t == pytest.approx(0.002)
 
@@ -65,7 +65,7 @@ def test_late_command_is_counted_and_dropped():
     node = enabled_node()
     node.handle(TX.sync(sync_counter(0)))
     node.handle(TX.sync(sync_counter(1)))
-    node.handle(TX.torque(1, 7.0, sync_counter(0)))     # answers SYNC 0 but arrives after SYNC 1
+    node.handle(TX.torque(1, 7.0, sync_counter(0)))  # answers SYNC 0 but arrives after SYNC 1
     node.handle(TX.sync(sync_counter(2)))
     assert node.late_commands == 1
     assert node.drives[1].torque_nm == 0.0
@@ -101,14 +101,17 @@ def test_lost_sync_integrates_the_elapsed_periods():
     assert node.periods == 3 and node.physics_steps == 30
 
 
-@pytest.mark.parametrize("msg,reason", [
-    (can.Message(arbitration_id=0x201, data=b"\x00\x00\x01\x00", is_extended_id=False), "crc"),
-    (can.Message(arbitration_id=0x201, data=b"\x00\x00", is_extended_id=False), "dlc"),
-    (can.Message(arbitration_id=0x080, data=b"", is_extended_id=False), "dlc"),
-    (can.Message(arbitration_id=0x201, is_remote_frame=True, dlc=4, is_extended_id=False), "remote"),
-    (can.Message(arbitration_id=0x18FF0001, data=b"\x00", is_extended_id=True), "extended_id"),
-    (can.Message(is_error_frame=True), "error_frame"),
-])
+@pytest.mark.parametrize(
+    "msg,reason",
+    [
+        (can.Message(arbitration_id=0x201, data=b"\x00\x00\x01\x00", is_extended_id=False), "crc"),
+        (can.Message(arbitration_id=0x201, data=b"\x00\x00", is_extended_id=False), "dlc"),
+        (can.Message(arbitration_id=0x080, data=b"\x01\x02", is_extended_id=False), "dlc"),
+        (can.Message(arbitration_id=0x201, is_remote_frame=True, dlc=4, is_extended_id=False), "remote"),
+        (can.Message(arbitration_id=0x18FF0001, data=b"\x00", is_extended_id=True), "extended_id"),
+        (can.Message(is_error_frame=True), "error_frame"),
+    ],
+)
 def test_malformed_frames_are_counted_and_rejected(msg, reason):
     node = enabled_node()
     assert node.handle(msg) == []
@@ -122,8 +125,11 @@ def test_unknown_ids_are_ignored():
 
 
 def _noisy_feedback(seed):
-    node = RigNode(RigSetup(plant="sea", rate_hz=1000.0, seed=seed, rig=RigParams(encoder_noise_counts=3.0),
-                            plant_params=SeaParams()))
+    node = RigNode(
+        RigSetup(
+            plant="sea", rate_hz=1000.0, seed=seed, rig=RigParams(encoder_noise_counts=3.0), plant_params=SeaParams()
+        )
+    )
     node.boot()
     node.handle(TX.nmt(NMT.start))
     out = []
@@ -139,8 +145,31 @@ def test_same_seed_same_noise_different_seed_different_noise():
 
 def test_param_spread_is_seeded():
     def plant(seed):
-        return RigNode(RigSetup(plant="sea", rate_hz=1000.0, seed=seed, rig=RigParams(param_spread=0.2),
-                                plant_params=SeaParams())).plant.params
+        return RigNode(
+            RigSetup(plant="sea", rate_hz=1000.0, seed=seed, rig=RigParams(param_spread=0.2), plant_params=SeaParams())
+        ).plant.params
+
     assert plant(3) == plant(3)
     assert plant(3) != plant(4)
     assert plant(3).link_counts_per_rev == 65_536
+
+
+def test_reset_communication_forgets_the_masters_setup():
+    """The bus configures the drive; NMT reset communication restores its power-on setup (the
+    lockstep flag included, so a real-time master after a lockstep one gets wall-time watchdogs)."""
+    node = make_node()
+    write = lambda index, sub, value, size: node.handle(  # noqa: E731
+        can.Message(
+            arbitration_id=0x601,
+            data=bytes([0x23 | (4 - size) << 2, index & 0xFF, index >> 8, sub]) + value.to_bytes(4, "little"),
+            is_extended_id=False,
+        )
+    )
+    (reply,) = write(0x1006, 0, 2000, 4)
+    assert reply.arbitration_id == 0x581 and reply.data[0] == 0x60
+    write(0x2F10, 0, 1, 1)
+    assert node.period_s == 0.002 and node.timing.lockstep and node.sync_timeout_s == 2.0
+    boot = node.handle(can.Message(arbitration_id=0, data=[0x82, 0], is_extended_id=False))
+    assert [m.arbitration_id for m in boot] == [0x701]
+    assert node.period_s == 0.001 and not node.timing.lockstep
+    assert node.sync_timeout_s == pytest.approx(0.009)  # 9 cycle periods of 1 ms

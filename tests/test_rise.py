@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from dbc.configfile import ParamError
-from firmware_py.laws.rise import RiseGains, RiseLaw
+from canrig.firmware_py.laws.rise import RiseGains, RiseLaw
+from canrig.runtime.configfile import ParamError
 
 
 def test_two_step_hand_computed_example():

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from dbc.configfile import ParamError
-from firmware_py.scheduler import Overrun, RealtimeParams, Scheduler
-from firmware_py.stats import percentile, summary_us
+from canrig.firmware_py.scheduler import Overrun, RealtimeParams, Scheduler
+from canrig.firmware_py.stats import percentile, summary_us
+from canrig.runtime.configfile import ParamError
 
 
 class FakeClock:
@@ -116,8 +116,9 @@ def test_bad_scheduler_arguments():
         Scheduler(0.001, policy="burst")
 
 
-@pytest.mark.parametrize("key,value", [("overrun", "burst"), ("spin_us", -1.0), ("sched_fifo_priority", 100),
-                                       ("late_tolerance", 1.0)])
+@pytest.mark.parametrize(
+    "key,value", [("overrun", "burst"), ("spin_us", -1.0), ("sched_fifo_priority", 100), ("late_tolerance", 1.0)]
+)
 def test_realtime_params_validated(key, value):
     with pytest.raises(ParamError, match=key):
         RealtimeParams(**{key: value})

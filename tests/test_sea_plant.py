@@ -1,4 +1,4 @@
-"""SEA plant (SPEC 1.1) and the RK4 integrator."""
+"""SEA plant (docs/design.md, 'The series elastic actuator') and the RK4 integrator."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from rig_sim.integrate import integrate
-from rig_sim.plants.sea import SeaParams, SeaPlant
+from canrig.rig_sim.integrate import integrate
+from canrig.rig_sim.plants.sea import SeaParams, SeaPlant
 
 LOSSLESS = SeaParams(link_damping_nm_s_per_rad=0.0, viscous_friction_nm_s_per_rad=0.0, coulomb_friction_nm=0.0)
 
@@ -60,10 +60,17 @@ def test_rk4_is_fourth_order():
     assert errs[0] / errs[1] == pytest.approx(16, rel=0.1)  # halving h divides the error by 2**4
 
 
-@pytest.mark.parametrize("bad", [{"link_inertia_kg_m2": 0.0}, {"stiffness_nm_per_rad": -1.0},
-                                 {"coulomb_friction_nm": -0.1}, {"link_counts_per_rev": 70000}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"link_inertia_kg_m2": 0.0},
+        {"stiffness_nm_per_rad": -1.0},
+        {"coulomb_friction_nm": -0.1},
+        {"link_counts_per_rev": 70000},
+    ],
+)
 def test_bad_parameters_rejected(bad):
-    from dbc.configfile import ParamError
+    from canrig.runtime.configfile import ParamError
 
     with pytest.raises(ParamError):
         SeaParams(**bad)
@@ -77,7 +84,9 @@ def test_integrate_rejects_bad_steps():
         integrate(plant.rhs, 0.0, [0.0] * 4, [0.0], 0.0, 1)
 
 
-@pytest.mark.parametrize("x,u", [([0.1, 0.3, 0.2, -0.5], 2.0), ([0.0, 0.0, 0.0, 0.0], 0.0), ([0.6, 0.0, 0.78, 1e-4], 3.3)])
+@pytest.mark.parametrize(
+    "x,u", [([0.1, 0.3, 0.2, -0.5], 2.0), ([0.0, 0.0, 0.0, 0.0], 0.0), ([0.6, 0.0, 0.78, 1e-4], 3.3)]
+)
 def test_unrolled_advance_is_the_same_rk4(x, u):
     """SeaPlant.advance (the rig's hot path) computes exactly what integrate(rhs) computes."""
     plant = SeaPlant()

@@ -11,16 +11,15 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import can
 import pytest
-from helpers import sigint_default
+from helpers import LineReader, assert_drives_shut_down_last, at_a_rate_the_machine_keeps, sigint_default
+from hil import Bench
 
-from tools import session
-from tools.buses import socketcan_unavailable
-from tools.recorder import digest_frames
-from tools.runconfig import resolve
+from canrig.tools import session
+from canrig.tools.recorder import digest_frames
+from canrig.tools.runconfig import resolve
 
 
 def pid_alive(pid: int) -> bool:
@@ -34,100 +33,159 @@ def pid_alive(pid: int) -> bool:
 def test_lockstep_digest_equal_over_virtual_and_remote(tmp_path):
     virtual = session.run(resolve(None, {"duration_s": 0.5}), tmp_path / "virtual")
     remote = session.run(resolve(None, {"duration_s": 0.5, "bus": "remote", "rig": "process"}), tmp_path / "remote")
-    inproc_remote = session.run(resolve(None, {"duration_s": 0.5, "bus": "remote", "rig": "inproc"}),
-                                tmp_path / "inproc-remote")
+    inproc_remote = session.run(
+        resolve(None, {"duration_s": 0.5, "bus": "remote", "rig": "inproc"}), tmp_path / "inproc-remote"
+    )
     assert virtual.exit_code == remote.exit_code == inproc_remote.exit_code == 0
     assert virtual.metrics["trace_digest"] == remote.metrics["trace_digest"] == inproc_remote.metrics["trace_digest"]
     # the rig process wrote its own metrics, and every child was stopped
     assert remote.metrics["rig"]["syncs"] == 500
+    assert remote.metrics["trace"]["reconciliation"]["ok"] and remote.metrics["late_commands"] == 0
     for child in remote.metrics["children"].values():
         assert not pid_alive(child["pid"])
 
 
+def test_two_drive_enable_sequence_does_not_depend_on_the_transport(tmp_path):
+    """The arm's two drives answer each enable step with a statusword each; the next step waits for
+    both, so a rig process (whose two answers arrive with any delay between them) gives the virtual
+    bus's trace. Waiting for either drive made this digest differ in about two runs of three."""
+    overrides = {"plant": "arm2", "law": "atan", "duration_s": 0.2}
+    virtual = session.run(resolve(None, overrides), tmp_path / "virtual")
+    for i in range(3):
+        remote = session.run(resolve(None, {**overrides, "rig": "process", "bus": "remote"}), tmp_path / f"remote{i}")
+        assert remote.exit_code == 0
+        assert remote.metrics["trace_digest"] == virtual.metrics["trace_digest"], f"run {i}"
+    assert virtual.metrics["frames"]["sent"]["CONTROLWORD_1"] == virtual.metrics["frames"]["sent"]["CONTROLWORD_2"] == 4
+
+
+def _after_nmt_start(path):
+    frames = [(m.arbitration_id, bytes(m.data)) for m in can.LogReader(str(path))]
+    start = frames.index((0x000, b"\x01\x00"))
+    return frames[start:]
+
+
+def _tolerant(tmp_path, hold: int = 10):
+    """A configuration that holds the last command for up to *hold* ticks (a shared machine)."""
+    cfg = tmp_path / "tolerant.toml"
+    cfg.write_text(f"[controller]\nhold_ticks = {hold}\n")
+    return cfg
+
+
 def test_realtime_cross_process_run_completes_and_reports(tmp_path):
-    out = session.run(resolve(None, {"duration_s": 1.0, "mode": "realtime"}), tmp_path / "rt")
+    out = session.run(
+        resolve(_tolerant(tmp_path), {"duration_s": 1.0, "mode": "realtime", "rate_hz": 100.0}), tmp_path / "rt"
+    )
     m = out.metrics
+    assert out.exit_code == 0 and m["completed"] and m["faults"] == [], m["faults"]
     assert m["mode"] == "realtime" and m["rig_mode"] == "process" and m["bus"] == "remote"
+    # every planned tick ran (a fresh or a held command) or was skipped by the overrun policy
+    assert m["ticks"] + m["held_ticks"] + m["loop"]["skipped_ticks"] == m["ticks_planned"] == 100
+    assert m["rig"]["syncs"] == m["ticks"] + m["held_ticks"]
     for key in ("lateness_us", "compute_us", "roundtrip_us"):
         assert set(m["loop"][key]) >= {"p50", "p99", "p999", "max"}
-    assert m["late_commands"] is not None and "deadline_misses" in m
+        assert m["loop"][key]["n"] == m["ticks"] + m["held_ticks"] * (key == "lateness_us")
+    assert m["late_commands"] == m["rig"]["late_commands"] == 0 and m["trace"]["reconciliation"]["ok"]
     assert set(m["children"]) == {"rig", "bus server"}
     for child in m["children"].values():
-        assert not pid_alive(child["pid"])
+        assert not pid_alive(child["pid"]) and child["exit_status"] == 0
     frames = list(can.LogReader(str(out.out_dir / "trace.log")))
     assert digest_frames(frames) == m["trace_digest"] and len(frames) == m["trace"]["frames"]
 
 
 def test_realtime_without_misses_matches_lockstep(tmp_path):
-    """At 100 Hz a deadline miss is unlikely even on a loaded machine; if one happens the
-    equality does not apply (and the test says so instead of passing silently)."""
-    overrides = {"duration_s": 1.0, "rate_hz": 100.0}
-    lock = session.run(resolve(None, overrides), tmp_path / "lock")
-    rt = session.run(resolve(None, {**overrides, "mode": "realtime", "rig": "inproc", "bus": "virtual"}),
-                     tmp_path / "rt")
-    m = rt.metrics
-    if m["deadline_misses"] or m["late_commands"]:
-        pytest.skip(f"machine too loaded: {m['deadline_misses']} misses, {m['late_commands']} late commands")
-    assert m["trace_digest"] == lock.metrics["trace_digest"]
+    """A real-time run that missed no deadline is the lockstep run, frame for frame. On a busy
+    machine the rate is lowered until a run keeps up (never skipped)."""
+
+    def attempt(rate: float):
+        overrides = {"duration_s": 50 / rate, "rate_hz": rate}  # 50 ticks
+        rt = session.run(
+            resolve(None, {**overrides, "mode": "realtime", "rig": "inproc", "bus": "virtual"}),
+            tmp_path / f"rt-{rate:g}",
+        )
+        m = rt.metrics
+        missed = m["deadline_misses"] or m["late_commands"] or m["held_ticks"]
+        return (overrides, rt), (f"{m['deadline_misses']} misses, {m['held_ticks']} held" if missed else None)
+
+    rate, (overrides, _rt) = at_a_rate_the_machine_keeps(attempt, rates=(200.0, 100.0, 50.0))
+    session.run(resolve(None, overrides), tmp_path / "lock")
+    # the bring-up tells the drive the mode (0x2F10: 1 in lockstep, 0 in real time); from NMT start
+    # on, the two traces are the same frames
+    lock_frames = _after_nmt_start(tmp_path / "lock" / "trace.log")
+    rt_frames = _after_nmt_start(tmp_path / f"rt-{rate:g}" / "trace.log")
+    assert rt_frames == lock_frames and len(lock_frames) > 100
 
 
 def test_rig_process_refuses_virtual_bus():
-    from dbc.configfile import ConfigError
+    from canrig.runtime.configfile import ConfigError
 
     with pytest.raises(ConfigError, match="rig process cannot join the in-process virtual bus"):
         resolve(None, {"rig": "process", "bus": "virtual"})
 
 
-def test_sigint_to_demo_leaves_no_child_and_a_readable_trace(tmp_path):
-    out = tmp_path / "demo"
-    proc = subprocess.Popen([sys.executable, "-m", "tools.cli.main", "demo", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=sigint_default)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not (out / "trace.log").exists():
-        time.sleep(0.1)
-    time.sleep(1.5)
-    proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stderr
+def test_sigint_to_a_real_time_run_leaves_no_child_and_a_readable_trace(tmp_path):
+    """The demo's topology (real time, a rig process on a python-can-remote server that canrig
+    starts; ``canrig demo`` is this at 1 kHz) at a rate a shared machine keeps: Ctrl-C once the run
+    reports progress (a line on its stderr pipe) interrupts it at a safe point."""
+    out = tmp_path / "rt"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "canrig.tools.cli.main",
+            "run",
+            "--mode",
+            "realtime",
+            "--rate",
+            "100",
+            "--duration",
+            "120",
+            "--config",
+            str(_tolerant(tmp_path)),
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=sigint_default,
+    )
+    err = LineReader(proc.stderr)
+    try:
+        err.wait(r"\d+/12000 ticks")  # the progress line: the loop is running
+        proc.send_signal(signal.SIGINT)
+        proc.stdout.read()
+        assert proc.wait(120) == 130, err.text()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
     m = json.loads((out / "metrics.json").read_text())
+    assert m["interrupted"] is True and m["faults"] == [], m["faults"]
+    assert 0 < m["ticks"] < 12000
     for child in m["children"].values():
         assert not pid_alive(child["pid"])
     frames = list(can.LogReader(str(out / "trace.log")))
     assert len(frames) == m["trace"]["frames"] > 0
-    assert digest_frames(frames) == m["trace_digest"]
-    # the drives were shut down before the processes stopped: the last frames are the shut-down
-    names = [f.arbitration_id for f in frames[-4:]]
-    assert 0x301 in names
-    if not m["interrupted"] and m["faults"]:
-        # a machine too slow for 1 kHz: the run had faulted (and shut down) before the signal came;
-        # the signal was still counted and the exit is 130, but the interruption itself is untested
-        pytest.skip(f"the demo faulted before the Ctrl-C arrived: {m['faults'][0]['detail']}")
-    assert m["interrupted"] is True
+    assert digest_frames(frames) == m["trace_digest"] and m["trace"]["reconciliation"]["ok"]
+    # the drives were shut down before the processes stopped: the trace ends with the shut-down
+    assert_drives_shut_down_last(frames)
 
 
 def test_rig_subcommand_serves_until_sigterm(tmp_path):
     """`canrig rig` on a python-can-remote server: exits 0 on SIGTERM and writes rig-metrics.json."""
-    server = subprocess.Popen([sys.executable, "-m", "tools.busserver"], stdout=subprocess.PIPE, text=True)
+    bench = Bench(tmp_path)
     try:
-        url = server.stdout.readline().strip()
-        rig = subprocess.Popen([sys.executable, "-m", "tools.cli.main", "rig", "--plant", "sea", "-i", "remote",
-                                "-c", url, "--out", str(tmp_path)])
-        ctrl = subprocess.run([sys.executable, "-m", "firmware_py", "-i", "remote", "-c", url, "--duration", "0.3"],
-                              capture_output=True, text=True, timeout=60)
+        rig = bench.rig("--plant", "sea", "--out", str(tmp_path / "rig"))  # returns once it booted
+        ctrl = subprocess.run(
+            [sys.executable, "-m", "canrig.firmware_py", *bench.bus_args(), "--duration", "0.3"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert ctrl.returncode == 0, ctrl.stderr
         rig.send_signal(signal.SIGTERM)
         assert rig.wait(30) == 0
-        m = json.loads((tmp_path / "rig-metrics.json").read_text())
+        m = json.loads((tmp_path / "rig" / "rig-metrics.json").read_text())
         assert m["syncs"] == 300 and m["frames_received"]["TORQUE_COMMAND_1"] == 300
     finally:
-        server.terminate()
-        server.wait(10)
-
-
-@pytest.mark.skipif(socketcan_unavailable("vcan0") is not None, reason=f"SocketCAN: {socketcan_unavailable('vcan0')}")
-def test_socketcan_vcan0_rig_process_matches_virtual(tmp_path):
-    virtual = session.run(resolve(None, {"duration_s": 0.5}), tmp_path / "virtual")
-    vcan = session.run(resolve(None, {"duration_s": 0.5, "interface": "socketcan", "channel": "vcan0",
-                                      "bus": "external", "rig": "process"}), tmp_path / "vcan")
-    assert vcan.exit_code == 0
-    assert vcan.metrics["trace_digest"] == virtual.metrics["trace_digest"]
+        bench.close()

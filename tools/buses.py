@@ -1,7 +1,9 @@
 """Opening the run's bus connections, whatever the transport.
 
-``virtual`` connections share a fresh channel in this process; ``remote`` connections go to the
-python-can-remote server started for the run (:mod:`tools.busserver`); ``external`` ones are
+``direct`` connections share a fresh channel of canrig's lean in-process bus
+(:mod:`canrig.runtime.directbus`, python-can interface ``canrig_direct``); ``virtual`` ones a fresh
+channel of python-can's own in-process bus; ``remote`` connections go to the
+python-can-remote server started for the run (:mod:`canrig.tools.busserver`); ``external`` ones are
 whatever python-can opens for ``interface``/``channel``/``bitrate`` (or its configuration files
 and environment when those are empty).
 """
@@ -14,7 +16,12 @@ from typing import Any
 
 import can
 
-__all__ = ["BusSpec", "socketcan_unavailable"]
+from canrig.runtime.directbus import INTERFACE
+
+__all__ = ["IN_PROCESS", "BusSpec", "socketcan_unavailable"]
+
+#: The in-process transports: a send is in every receiver's queue when ``send`` returns.
+IN_PROCESS = ("direct", "virtual")
 
 
 @dataclass
@@ -30,6 +37,16 @@ class BusSpec:
     def virtual(cls) -> BusSpec:
         """A fresh virtual channel nobody else uses."""
         return cls("virtual", "virtual", f"canrig-{uuid.uuid4().hex[:12]}")
+
+    @classmethod
+    def direct(cls) -> BusSpec:
+        """A fresh channel of canrig's lean in-process bus nobody else uses."""
+        return cls("direct", INTERFACE, f"canrig-{uuid.uuid4().hex[:12]}")
+
+    @property
+    def in_process(self) -> bool:
+        """Both nodes in this process, delivery synchronous (``direct`` or ``virtual``)."""
+        return self.kind in IN_PROCESS
 
     def kwargs(self) -> dict[str, Any]:
         """Keyword arguments for :func:`can.Bus`."""
@@ -80,8 +97,10 @@ def socketcan_unavailable(channel: str = "vcan0") -> str | None:
     try:
         s.bind((channel,))
     except OSError as exc:
-        return (f"no usable {channel} ({exc.strerror or exc}); set it up with: modprobe vcan; "
-                f"ip link add dev {channel} type vcan; ip link set up {channel}")
+        return (
+            f"no usable {channel} ({exc.strerror or exc}); set it up with: modprobe vcan; "
+            f"ip link add dev {channel} type vcan; ip link set up {channel}"
+        )
     finally:
         s.close()
     return None

@@ -12,7 +12,8 @@ with status 130.
 
 The guard is fail-safe: until the first :meth:`~InterruptGuard.checkpoint` call (code that has no
 checkpoints) SIGINT is raised at once, as without the guard; and until :meth:`~InterruptGuard.hold`
-is called, a second SIGINT before the first was delivered (a stuck run) is raised at once. Outside the main thread the guard does nothing (signals go to the main thread).
+is called, a second SIGINT before the first was delivered (a stuck run) is raised at once. Outside
+the main thread the guard does nothing (signals go to the main thread).
 """
 
 from __future__ import annotations
@@ -56,6 +57,12 @@ class InterruptGuard:
             self._installed = True
         return self
 
+    def arm(self) -> None:
+        """From now on SIGINT waits for the next :meth:`checkpoint` (code that has checkpoints soon:
+        a run arms it before it starts its children, so a Ctrl-C during their start-up is delivered
+        at the controller's first safe point instead of wherever Python happens to be)."""
+        self._armed = True
+
     def checkpoint(self) -> None:
         """Raise :class:`KeyboardInterrupt` here if a SIGINT is waiting (once per guard). The first
         call arms the guard: from then on SIGINT waits for a checkpoint."""
@@ -70,10 +77,11 @@ class InterruptGuard:
         one that was never delivered is raised when the guard exits."""
         self._holding = True
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if self._installed:
-            signal.signal(signal.SIGINT, self._previous)  # type: ignore[arg-type]
+            signal.signal(signal.SIGINT, self._previous)  # type: ignore[arg-type]  # saved by signal.getsignal
             self._installed = False
         if exc_type is None and self._pending and not self._delivered:
             self._pending = False

@@ -9,19 +9,49 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-__all__ = ["plot_run"]
+__all__ = ["MAX_POINTS", "plot_run"]
+
+#: Points per curve beyond which a long run is plotted as a min/max envelope (every bucket of
+#: samples drawn as its lowest and highest value), read from disk chunk by chunk.
+MAX_POINTS = 200_000
 
 
-def plot_run(columns: Sequence[str], rows: Sequence[tuple], joints: Sequence[Any], path: str | Path,
-             title: str) -> None:
+def _table(columns: Sequence[str], rows: Any) -> np.ndarray:
+    """The sample table to draw: every row, or for long streamed runs its min/max envelope
+    (2 rows per bucket: each column's minimum and maximum; time: the bucket's first)."""
+    if not hasattr(rows, "chunks"):
+        return np.asarray(rows, dtype=float)
+    n = len(rows)
+    if n <= MAX_POINTS:
+        return rows.array()
+    bucket = -(-n // (MAX_POINTS // 2))
+    it = list(columns).index("t_s")
+    parts = []
+    for chunk in rows.chunks(bucket * 256):
+        m = len(chunk) // bucket * bucket
+        blocks = [chunk[:m].reshape(-1, bucket, chunk.shape[1])] if m else []
+        if m < len(chunk):
+            blocks.append(chunk[m:].reshape(1, -1, chunk.shape[1]))
+        for b in blocks:
+            lo, hi = b.min(axis=1), b.max(axis=1)
+            lo[:, it] = hi[:, it] = b[:, 0, it]
+            parts.append(np.stack([lo, hi], axis=1).reshape(-1, chunk.shape[1]))
+    return np.concatenate(parts)
+
+
+def plot_run(columns: Sequence[str], rows: Any, joints: Sequence[Any], path: str | Path, title: str) -> None:
     """Write ``plot.png``: link/joint positions and targets, motor theta and theta_d (if the
-    application logs them), and torque demand/command with the limit."""
-    if not rows:
+    application logs them), and torque demand/command with the limit.
+
+    :param rows: a sequence of rows, or a :class:`canrig.tools.samples.SampleStream` (long runs
+        are drawn as a min/max envelope of at most :data:`MAX_POINTS` points per curve).
+    """
+    if not len(rows):
         return
-    data = np.asarray(rows, dtype=float)
+    data = _table(columns, rows)
     col = {c: i for i, c in enumerate(columns)}
     t = data[:, col["t_s"]]
     has_motor = "theta_rad" in col and "theta_d_rad" in col

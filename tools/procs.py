@@ -20,7 +20,10 @@ __all__ = ["ChildProcess", "Children", "python_module"]
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
-    """Linux: the child gets SIGTERM when canrig dies, even by SIGKILL (prctl PR_SET_PDEATHSIG)."""
+    """Linux: the child gets SIGTERM when canrig dies, even by SIGKILL (prctl PR_SET_PDEATHSIG);
+    and SIGINT, which a canrig started in the background ignores, is the child's to handle again
+    (it is how :meth:`ChildProcess.stop` asks a child to finish its outputs)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
     try:
         import ctypes
 
@@ -41,18 +44,32 @@ class ChildProcess:
     :param argv: command line.
     :param log: file receiving the child's stderr (and stdout unless *capture_stdout*).
     :param capture_stdout: read the child's stdout through :meth:`readline`.
+    :param env: variables added to the child's environment.
     """
 
-    def __init__(self, name: str, argv: Sequence[str], log: Path, capture_stdout: bool = False) -> None:
+    def __init__(
+        self,
+        name: str,
+        argv: Sequence[str],
+        log: Path,
+        capture_stdout: bool = False,
+        env: dict[str, str] | None = None,
+    ) -> None:
         self.name = name
         self.argv = list(argv)
         self.log_path = log
-        self._log = open(log, "ab")
+        self._log = open(log, "ab")  # noqa: SIM115 - the child writes to it until close()
         self.proc = subprocess.Popen(
-            self.argv, stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE if capture_stdout else self._log, stderr=self._log,
-            start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"},
-            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+            self.argv,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE if capture_stdout else self._log,
+            bufsize=0,  # unbuffered: readline() reads only its line, so select() sees the next one
+            stderr=self._log,
+            start_new_session=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})},
+            preexec_fn=_die_with_parent  # noqa: PLW1509 - PR_SET_PDEATHSIG must run in the child
+            if sys.platform.startswith("linux")
+            else None,
         )
         self.pid = self.proc.pid
 
@@ -65,7 +82,9 @@ class ChildProcess:
         sel.register(self.proc.stdout, selectors.EVENT_READ)
         try:
             if not sel.select(timeout_s):
-                raise RuntimeError(f"{self.name} (pid {self.pid}) said nothing within {timeout_s:g} s; see {self.log_path}")
+                raise RuntimeError(
+                    f"{self.name} (pid {self.pid}) said nothing within {timeout_s:g} s; see {self.log_path}"
+                )
             line = self.proc.stdout.readline().decode().strip()
         finally:
             sel.close()
@@ -105,8 +124,10 @@ class Children:
         #: name -> {"pid", "exit_status"} of every child stopped so far.
         self.exit_codes: dict[str, dict[str, int]] = {}
 
-    def start(self, name: str, argv: Sequence[str], log: Path, capture_stdout: bool = False) -> ChildProcess:
-        child = ChildProcess(name, argv, log, capture_stdout)
+    def start(
+        self, name: str, argv: Sequence[str], log: Path, capture_stdout: bool = False, env: dict[str, str] | None = None
+    ) -> ChildProcess:
+        child = ChildProcess(name, argv, log, capture_stdout, env)
         self.started.append(child)
         return child
 

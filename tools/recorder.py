@@ -36,9 +36,9 @@ from typing import Any, BinaryIO
 
 import can
 
-from dbc.codec import get_codec
+from canrig.dbc.codec import get_codec
 
-__all__ = ["TraceRecorder", "digest_frames", "frame_digest_bytes", "TRACE_FORMATS", "trace_format", "reconcile"]
+__all__ = ["TRACE_FORMATS", "TraceRecorder", "digest_frames", "frame_digest_bytes", "reconcile", "trace_format"]
 
 #: Trace formats a run can record, by suffix (python-can's writers, chosen by :func:`can.Logger`).
 TRACE_FORMATS: dict[str, str] = {
@@ -62,13 +62,15 @@ def trace_format(path: str | Path) -> str:
     base = (suffixes[-2] if len(suffixes) >= 2 else "") if compressed else (suffixes[-1] if suffixes else "")
     if base in TRACE_FORMATS and not (compressed and base == ".blf"):
         return base + (".gz" if compressed else "")
-    valid = ", ".join(list(TRACE_FORMATS) + [".log.gz", ".asc.gz", ".csv.gz"])
-    raise ValueError(f"trace file {str(path)!r}: unknown format {''.join(Path(path).suffixes) or '(no suffix)'!r} "
-                     f"(valid: {valid})")
+    valid = ", ".join([*list(TRACE_FORMATS), ".log.gz", ".asc.gz", ".csv.gz"])
+    raise ValueError(
+        f"trace file {str(path)!r}: unknown format {''.join(Path(path).suffixes) or '(no suffix)'!r} (valid: {valid})"
+    )
 
 
-def reconcile(controller_sent: Mapping[str, int], rig_sent: Mapping[str, int],
-              recorded: Mapping[str, int]) -> dict[str, Any]:
+def reconcile(
+    controller_sent: Mapping[str, int], rig_sent: Mapping[str, int], recorded: Mapping[str, int]
+) -> dict[str, Any]:
     """Frames counted where they were sent (controller, rig) against frames recorded, per message.
 
     :returns: ``controller_sent``, ``rig_sent``, ``sent`` (their sum), ``recorded``, ``ok`` (every
@@ -83,10 +85,14 @@ def reconcile(controller_sent: Mapping[str, int], rig_sent: Mapping[str, int],
         if sent != rec:
             mismatches[name] = {"sent": sent, "recorded": rec}
     c, r = sum(controller_sent.values()), sum(rig_sent.values())
-    return {"controller_sent": c, "rig_sent": r, "sent": c + r, "recorded": sum(recorded.values()),
-            "ok": not mismatches, "mismatches": mismatches}
-
-
+    return {
+        "controller_sent": c,
+        "rig_sent": r,
+        "sent": c + r,
+        "recorded": sum(recorded.values()),
+        "ok": not mismatches,
+        "mismatches": mismatches,
+    }
 
 
 def frame_digest_bytes(msg: can.Message) -> bytes:
@@ -102,6 +108,35 @@ def digest_frames(frames: Iterable[can.Message]) -> str:
     return h.hexdigest()
 
 
+#: "000" .. "999"
+_DIGITS3 = tuple(f"{i:03d}" for i in range(1000))
+
+
+class _TimeText:
+    """candump time stamps (``%f``: six decimals, correctly rounded) without formatting a float
+    for every frame.
+
+    Frames after the first of a tick are stamped ``last + 1e-6`` (simulated time, never earlier
+    than the frame before plus 1 us). If ``x = t * 1e6`` of the last formatted stamp ``t`` is
+    within 0.25 of an integer, its text is that integer of microseconds, and the text of
+    ``t + 1e-6`` is that integer plus one: the float additions stay within 1e-9 us of
+    ``x + 1`` (for ``t < 1e6`` s and the 998 steps at most before the next float is formatted),
+    so no rounding of the sixth decimal can differ. A stamp near a half microsecond (a rate
+    such as 128 Hz, whose period is 7812.5 us) keeps being formatted from its float.
+    tests/test_recorder_fast.py compares the two for every rate and frame pattern it tries.
+    """
+
+    @staticmethod
+    def split(t: float, text: str) -> tuple[str | None, int]:
+        """(head, low) of the formatted stamp *text* of *t*, or (None, 0) when it is not safe to
+        count on from it."""
+        x = t * 1e6
+        n = round(x)
+        if not 0.0 <= t < 1e6 or abs(x - n) > 0.25:
+            return None, 0
+        return text[:-3], n % 1000
+
+
 class TraceRecorder:
     """Record frames into *path*.
 
@@ -109,85 +144,221 @@ class TraceRecorder:
         ``.csv``; ``.gz`` after a text format compresses it) through :func:`can.Logger`.
     :param sim_period_s: stamp frames with simulated time (SYNC count x period) if given, else
         wall time since the recorder started.
-    :param deferred: buffer frames and write them in :meth:`service` / :meth:`close`.
+    :param deferred: buffer frames and write them in :meth:`service` / :meth:`close` only (real
+        time: file I/O never delays a tick); otherwise they are written in batches of
+        :attr:`batch` frames as the run goes.
     :param channel: channel name written into the trace.
     :raises ValueError: for a suffix that is not a trace format (see :func:`trace_format`).
+
+    Per frame, :meth:`on_frame` only queues the frame (and, in wall-time mode, reads the clock);
+    stamping, the digest, the counts, formatting and writing happen per batch. candump lines
+    (``.log``, ``.log.gz``) are formatted here, byte for byte as python-can's
+    :class:`can.CanutilsLogWriter` writes them (tests/test_recorder_fast.py compares the two), at a
+    fraction of its cost; every other format, and any error, extended, remote or FD frame, goes
+    through python-can's writer itself. Messages are never changed (on the ``direct`` bus the
+    controller and the rig share them). Memory is bounded by the batch (lockstep) or by what the
+    loop's waits write (real time).
     """
 
-    def __init__(self, path: str | Path, *, sim_period_s: float | None = None, deferred: bool = False,
-                 channel: str = "canrig") -> None:
+    #: Frames per write in lockstep.
+    batch = 256
+
+    def __init__(
+        self, path: str | Path, *, sim_period_s: float | None = None, deferred: bool = False, channel: str = "canrig"
+    ) -> None:
         self.path = Path(path)
         self.format = trace_format(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._raw: BinaryIO | None = None
         if self.format.endswith(".gz"):
             # gzip without a time stamp in its header: equal runs give byte-identical files
-            self._raw = open(self.path, "wb")
-            text = io.TextIOWrapper(gzip.GzipFile(filename="", mode="wb", fileobj=self._raw, mtime=0),
-                                    encoding="utf-8", newline="\n")
+            self._raw = open(self.path, "wb")  # noqa: SIM115 - open until close(), the run's lifetime
+            text = io.TextIOWrapper(
+                gzip.GzipFile(filename="", mode="wb", fileobj=self._raw, mtime=0), encoding="utf-8", newline="\n"
+            )
             self.writer = _TEXT_WRITERS[self.format[:-3]](text)
         else:
             self.writer = can.Logger(str(self.path))
+        #: candump: lines formatted here, written to the writer's own text file.
+        self._candump = self.format in (".log", ".log.gz")
         self.sim_period_s = sim_period_s
         self.deferred = deferred
         self.channel = channel
-        self.counts: Counter[str] = Counter()
-        self.frames = 0
+        self._written = 0
         self._digest = hashlib.sha256()
-        self._names = {fid: mc.name for fid, mc in get_codec().by_id.items()}
-        self._sync_id = get_codec()["SYNC"].frame_id
+        self._by_id: Counter[int] = Counter()
+        codec = get_codec()
+        self._names = {fid: mc.name for fid, mc in codec.by_id.items()}
+        self._sync_id = codec["SYNC"].frame_id
+        #: per (id, DLC): the digest prefix (4 big-endian id bytes, DLC); per id: the candump text
+        #: between time stamp and data, e.g. `` canrig 181#``
+        self._prefix: dict[int, bytes] = {}
+        self._mid: dict[int, str] = {}
         self._syncs = 0
         self._last_t = -1e-6
+        #: the last candump time stamp's text without its last 3 digits, and those as an int
+        #: (``None``: the next stamp is formatted from its float)
+        self._head: str | None = None
+        self._low = 0
         self._t0 = time.perf_counter()
-        self._pending: list[can.Message] = []
+        #: queued frames: ``(msg, tx)`` (simulated time) or ``(msg, tx, t)`` (wall time)
+        self._pending: list[tuple] = []
         self._closed = False
+        #: write when this many frames are queued (never, when deferred: service() writes)
+        self._limit = float("inf") if deferred else self.batch
+        if sim_period_s is None:
+            self.on_frame = self._on_frame_wall  # type: ignore[method-assign]
+
+    @property
+    def direct_queue(self) -> list[tuple[can.Message, bool]] | None:
+        """The queue itself, for a loop that appends ``(msg, tx)`` without calling :meth:`on_frame`
+        (and calls :meth:`flush_full` between ticks); ``None`` when stamps are wall time (they must
+        be read as the frame passes) or the recorder is deferred."""
+        return self._pending if self.sim_period_s is not None and not self.deferred else None
+
+    def flush_full(self) -> None:
+        """Write the queue once it holds :attr:`batch` frames or more."""
+        pending = self._pending
+        if len(pending) >= self.batch:
+            self._write(pending)
+            pending.clear()
+
+    @property
+    def frames(self) -> int:
+        """Frames recorded so far (written or queued)."""
+        return self._written + len(self._pending)
 
     @property
     def trace_digest(self) -> str:
         """Digest of everything recorded so far (hex)."""
-        return self._digest.hexdigest()
+        h = self._digest.copy()
+        prefix = self._prefix
+        for entry in self._pending:
+            msg = entry[0]
+            key = msg.arbitration_id << 8 | msg.dlc
+            h.update(prefix.get(key) or self._new_prefix(key))
+            h.update(msg.data)
+        return h.hexdigest()
 
-    def _stamp(self, msg: can.Message) -> float:
-        if self.sim_period_s is None:
-            t = time.perf_counter() - self._t0
-        else:
-            if msg.arbitration_id == self._sync_id:
-                t = self._syncs * self.sim_period_s
-                self._syncs += 1
-            else:
-                t = self._last_t
-        t = max(t, self._last_t + 1e-6)
-        self._last_t = t
-        return t
+    @property
+    def counts(self) -> Counter[str]:
+        """Frames written so far, per message name (``0xNNN`` for ids outside the DBC)."""
+        names = self._names
+        out: Counter[str] = Counter()
+        for fid, n in self._by_id.items():
+            out[names.get(fid, f"0x{fid:03X}")] += n
+        return out
 
     def on_frame(self, msg: can.Message, tx: bool) -> None:
-        """A frame the controller sent (*tx*) or received."""
-        msg.timestamp = self._stamp(msg)
-        msg.is_rx = not tx
-        msg.channel = self.channel
-        self.frames += 1
-        self._digest.update(frame_digest_bytes(msg))
-        if self.deferred:
-            self._pending.append(msg)
-        else:
-            self._write(msg)
+        """A frame the controller sent (*tx*) or received. The message is not changed."""
+        pending = self._pending
+        pending.append((msg, tx))
+        if len(pending) >= self._limit:
+            self._write(pending)
+            pending.clear()
 
-    def _write(self, msg: can.Message) -> None:
-        self.writer.on_message_received(msg)
-        self.counts[self._names.get(msg.arbitration_id, f"0x{msg.arbitration_id:03X}")] += 1
+    def _on_frame_wall(self, msg: can.Message, tx: bool) -> None:
+        pending = self._pending
+        pending.append((msg, tx, time.perf_counter() - self._t0))
+        if len(pending) >= self._limit:
+            self._write(pending)
+            pending.clear()
+
+    def _new_prefix(self, key: int) -> bytes:
+        p = self._prefix[key] = (key >> 8).to_bytes(4, "big") + bytes((key & 0xFF,))
+        return p
+
+    def _write(self, frames: list[tuple]) -> None:
+        """Stamp, digest, count and write *frames* (queued entries, in order)."""
+        if not frames:
+            return
+        prefix, mid = self._prefix, self._mid
+        dbuf = bytearray()
+        ids: list[int] = []
+        lines: list[str] = []
+        append, add_id = lines.append, ids.append
+        period, sync_id, syncs, last = self.sim_period_s, self._sync_id, self._syncs, self._last_t
+        candump = self._candump
+        head, low = self._head, self._low
+        digits3 = _DIGITS3
+        for entry in frames:
+            msg = entry[0]
+            fid = msg.arbitration_id
+            add_id(fid)
+            chained = True
+            if period is None:
+                t = entry[2]
+                chained = False
+            elif fid == sync_id:
+                t = syncs * period
+                syncs += 1
+                chained = False
+            else:
+                t = last
+            if t < last + 1e-6:
+                t = last + 1e-6
+                chained = True
+            last = t
+            data = msg.data
+            key = fid << 8 | msg.dlc
+            dbuf += prefix.get(key) or self._new_prefix(key)
+            dbuf += data
+            if candump and not (msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame or msg.is_fd):
+                # the time stamp as %f prints it; a frame stamped 1 us after the one before is the
+                # one before's text plus one microsecond (see _TimeText), without formatting a float
+                if chained and head is not None and low < 999:
+                    low += 1
+                    ts = head + digits3[low]
+                else:
+                    ts = f"{t:f}"
+                    head, low = _TimeText.split(t, ts)
+                m = mid.get(fid)
+                if m is None:
+                    m = mid[fid] = f" {self.channel} {fid:03X}#"
+                append(f"({ts}){m}{data.hex().upper()}{' T' if entry[1] else ' R'}\n")
+                continue
+            head = None
+            if lines:
+                self.writer.file.write("".join(lines))
+                lines.clear()
+            self.writer.on_message_received(self._stamped(t, msg, entry[1]))
+        self._syncs, self._last_t, self._head, self._low = syncs, last, head, low
+        if lines:
+            self.writer.file.write("".join(lines))
+        self._digest.update(dbuf)
+        self._by_id.update(ids)
+        self._written += len(frames)
+
+    def _stamped(self, t: float, msg: can.Message, tx: bool) -> can.Message:
+        """A copy of *msg* as python-can's writers take it: stamped, direction and channel set."""
+        return can.Message(
+            timestamp=t,
+            arbitration_id=msg.arbitration_id,
+            is_extended_id=msg.is_extended_id,
+            is_remote_frame=msg.is_remote_frame,
+            is_error_frame=msg.is_error_frame,
+            channel=self.channel,
+            dlc=msg.dlc,
+            data=msg.data,
+            is_fd=msg.is_fd,
+            is_rx=not tx,
+            bitrate_switch=msg.bitrate_switch,
+            error_state_indicator=msg.error_state_indicator,
+            check=False,
+        )
 
     def service(self, budget_s: float) -> None:
-        """Write buffered frames while *budget_s* seconds last (about 10 us per frame)."""
+        """Write buffered frames while *budget_s* seconds last (about 1 us per candump frame)."""
         pending = self._pending
         if not pending:
             return
         end = time.perf_counter() + budget_s - 50e-6
-        i = 0
-        n = len(pending)
+        i, n = 0, len(pending)
         while i < n:
-            self._write(pending[i])
-            i += 1
-            if not i % 8 and time.perf_counter() > end:
+            j = min(n, i + 16)
+            self._write(pending[i:j])
+            i = j
+            if time.perf_counter() > end:
                 break
         del pending[:i]
 
@@ -195,8 +366,7 @@ class TraceRecorder:
         """Write what is buffered and flush the file (idempotent)."""
         if self._closed:
             return
-        for msg in self._pending:
-            self._write(msg)
+        self._write(self._pending)
         self._pending.clear()
         self.writer.stop()
         if self._raw is not None:

@@ -15,20 +15,24 @@ from typing import Any, Literal
 
 import tomli_w
 
-from dbc.configfile import ConfigError, ParamError, bind, locate, read_toml, require, to_table
-from dbc.faultbus import parse_fault
-from firmware_py.apps import APPS, laws_for
-from firmware_py.config import ControllerSetup, controller_setup_from_doc
-from rig_sim.config import RigSetup, rig_setup_from_doc
+from canrig.firmware_py.apps import APPS, laws_for
+from canrig.firmware_py.config import ControllerSetup, controller_setup_from_doc
+from canrig.rig_sim.config import RigSetup, rig_setup_from_doc
+from canrig.runtime.configfile import ConfigError, ParamError, bind, locate, read_toml, require, to_table
+from canrig.runtime.faultbus import parse_fault
 
-__all__ = ["RunParams", "Resolved", "resolve", "write_config", "MODES", "BUSES"]
+__all__ = ["BUSES", "MODES", "Resolved", "RunParams", "resolve", "write_config"]
 
 #: ``lockstep``: SYNC k+1 as soon as command k is out; ``realtime``: SYNC k at t0 + k period.
 MODES = ("lockstep", "realtime")
-#: ``virtual``: python-can's in-process bus; ``remote``: a python-can-remote server started on
-#: 127.0.0.1 for the run; ``external``: a bus given by ``interface``/``channel`` (or python-can's
-#: own configuration), e.g. socketcan/vcan0, or remote/ws://127.0.0.1:PORT/ of a running server.
-BUSES = ("virtual", "remote", "external")
+#: ``direct``: canrig's lean in-process bus (python-can interface ``canrig_direct``, no copy; the
+#: default with an in-process rig); ``virtual``: python-can's in-process bus; ``remote``: a
+#: python-can-remote server started on 127.0.0.1 for the run; ``external``: a bus given by
+#: ``interface``/``channel`` (or python-can's own configuration), e.g. socketcan/vcan0, or
+#: remote/ws://127.0.0.1:PORT/ of a running server. Every transport gives the same trace.
+BUSES = ("direct", "virtual", "remote", "external")
+#: The in-process buses (the rig must be ``inproc`` on them).
+_IN_PROCESS = ("direct", "virtual")
 #: ``inproc``: the rig in this process; ``process``: the rig as a child process; ``none``: no rig
 #: (something else answers on the bus: another rig process, a real drive).
 RIGS = ("inproc", "process", "none")
@@ -38,10 +42,18 @@ RIGS = ("inproc", "process", "none")
 class RunParams:
     """Table ``[run]``."""
 
+    #: The plant the rig simulates: ``sea`` (paper A's series elastic actuator) or ``arm2``
+    #: (paper B's two-link arm).
     plant: str = "sea"
+    #: The control law; the plant's first law when only ``plant`` is given.
     law: str = "rise-fir"
+    #: ``lockstep``: SYNC k+1 as soon as command k is out; ``realtime``: SYNC k at t0 + k period.
     mode: Literal["lockstep", "realtime"] = "lockstep"
-    bus: Literal["virtual", "remote", "external"] = "virtual"
+    #: Transport (see :data:`BUSES`); when not given: ``direct`` with an in-process rig,
+    #: ``remote`` with a rig process, ``external`` when an interface or channel is given.
+    bus: Literal["direct", "virtual", "remote", "external"] = "direct"
+    #: Where the rig runs (see :data:`RIGS`); when not given: ``inproc`` in lockstep, ``process``
+    #: in real time.
     rig: Literal["inproc", "process", "none"] = "inproc"
     #: python-can interface of an ``external`` bus ("" = python-can's configuration decides).
     interface: str = ""
@@ -55,24 +67,43 @@ class RunParams:
     rate_hz: float = 1000.0
     #: Seed of the rig's RNG (noise, parameter spread) and of the fault injectors.
     seed: int = 0
-    #: Injected faults, ``[SIDE:]KIND=ARGS[@MESSAGE]`` each (see :mod:`dbc.faultbus`).
+    #: Injected faults, ``[SIDE:]KIND=ARGS[@MESSAGE]`` each (see :mod:`canrig.runtime.faultbus`).
     faults: tuple[str, ...] = ()
     #: Start even if the controller's pre-flight check refuses (``canrig run --force``).
     force: bool = False
+    #: Bus profile: ``canrig`` (canrig's frames, SYNC counter and CRC-8 as mapped manufacturer
+    #: objects) or ``cia402`` (what a stock CiA 402 drive speaks). See docs/hardware.md.
+    profile: Literal["canrig", "cia402"] = "canrig"
 
     def __post_init__(self) -> None:
         require(self.plant in APPS, "plant", self.plant, f"must be one of {', '.join(sorted(APPS))}")
-        require(self.law in laws_for(self.plant), "law", self.law,
-                f"must be one of {', '.join(laws_for(self.plant))} for plant {self.plant}")
+        require(
+            self.law in laws_for(self.plant),
+            "law",
+            self.law,
+            f"must be one of {', '.join(laws_for(self.plant))} for plant {self.plant}",
+        )
         require(self.duration_s > 0, "duration_s", self.duration_s, "must be > 0")
         require(10.0 <= self.rate_hz <= 10000.0, "rate_hz", self.rate_hz, "must be in [10, 10000] Hz")
         require(self.seed >= 0, "seed", self.seed, "must be >= 0")
-        require(not (self.bus == "virtual" and self.rig == "process"), "rig", self.rig,
-                "a rig process cannot join the in-process virtual bus: use bus = \"remote\" or an interface")
-        require(not (self.bus == "virtual" and self.rig == "none"), "rig", self.rig,
-                "with rig = \"none\" something else must answer: give an external bus (interface, channel)")
-        require(self.bus == "external" or not (self.interface or self.channel), "interface", self.interface,
-                f"interface/channel apply to bus = \"external\" only (bus is {self.bus!r})")
+        require(
+            not (self.bus in _IN_PROCESS and self.rig == "process"),
+            "rig",
+            self.rig,
+            f'a rig process cannot join the in-process {self.bus} bus: use bus = "remote" or an interface',
+        )
+        require(
+            not (self.bus in _IN_PROCESS and self.rig == "none"),
+            "rig",
+            self.rig,
+            'with rig = "none" something else must answer: give an external bus (interface, channel)',
+        )
+        require(
+            self.bus == "external" or not (self.interface or self.channel),
+            "interface",
+            self.interface,
+            f'interface/channel apply to bus = "external" only (bus is {self.bus!r})',
+        )
         require(self.bitrate >= 0, "bitrate", self.bitrate, "must be >= 0")
         for spec in self.faults:
             try:
@@ -115,8 +146,9 @@ def resolve(config_file: str | Path | None = None, overrides: dict[str, Any] | N
         doc, source = read_toml(config_file)
     for key in doc:
         if key not in _TOP:
-            raise ConfigError(f"unknown table [{key}] (valid: {', '.join(_TOP)})",
-                              file=config_file, line=locate(source, key), key=key)
+            raise ConfigError(
+                f"unknown table [{key}] (valid: {', '.join(_TOP)})", file=config_file, line=locate(source, key), key=key
+            )
         if not isinstance(doc[key], dict):
             raise ConfigError(f"{key} must be a table", file=config_file, line=locate(source, "", key), key=key)
     doc = copy.deepcopy(doc)
@@ -139,21 +171,21 @@ def resolve(config_file: str | Path | None = None, overrides: dict[str, Any] | N
 
 def _default_topology(run: dict[str, Any]) -> None:
     """Fill ``rig`` and ``bus`` from the mode when not given: lockstep -> in-process rig on the
-    virtual bus; real time -> a rig process on a python-can-remote server; an interface given ->
+    direct bus; real time -> a rig process on a python-can-remote server; an interface given ->
     the external bus."""
     if "rig" not in run:
         run["rig"] = "process" if run.get("mode") == "realtime" else "inproc"
     if "bus" not in run:
-        if run.get("interface") or run.get("channel"):
-            run["bus"] = "external"
-        elif run["rig"] == "none":
+        if run.get("interface") or run.get("channel") or run["rig"] == "none":
             run["bus"] = "external"
         else:
-            run["bus"] = "virtual" if run["rig"] == "inproc" else "remote"
+            run["bus"] = "direct" if run["rig"] == "inproc" else "remote"
 
 
 def write_config(doc: dict[str, Any], path: str | Path) -> None:
     """Write *doc* as TOML (the run folder's ``config.toml``)."""
-    header = ("# canrig effective configuration: `canrig run --config <this file>` repeats the run.\n"
-              "# Flags given with --config override these values.\n")
+    header = (
+        "# canrig effective configuration: `canrig run --config <this file>` repeats the run.\n"
+        "# Flags given with --config override these values.\n"
+    )
     Path(path).write_text(header + tomli_w.dumps(doc), encoding="utf-8")

@@ -4,20 +4,22 @@ from __future__ import annotations
 
 import csv
 import json
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from tools.metrics import joint_metrics
-from tools.plots import plot_run
-from tools.runconfig import Resolved, write_config
+from canrig.runtime.faults import Fault, FaultReason
+from canrig.tools.metrics import joint_metrics
+from canrig.tools.plots import plot_run
+from canrig.tools.runconfig import Resolved, write_config
+from canrig.tools.samples import SampleStream
 
-__all__ = ["default_run_dir", "build_metrics", "write_run_folder"]
+__all__ = ["build_metrics", "default_run_dir", "write_run_folder"]
 
 
 def default_run_dir(plant: str, law: str, root: str | Path = "runs") -> Path:
     """``runs/<plant>-<law>-<UTC timestamp>/`` (a suffix keeps it unique)."""
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     base = Path(root) / f"{plant}-{law}-{stamp}"
     path, n = base, 1
     while path.exists():
@@ -26,8 +28,15 @@ def default_run_dir(plant: str, law: str, root: str | Path = "runs") -> Path:
     return path
 
 
-def build_metrics(resolved: Resolved, result: Any, *, trace_digest: str, trace: dict[str, Any],
-                  rig: dict[str, Any] | None, joints: Any) -> dict[str, Any]:
+def build_metrics(
+    resolved: Resolved,
+    result: Any,
+    *,
+    trace_digest: str,
+    trace: dict[str, Any],
+    rig: dict[str, Any] | None,
+    joints: Any,
+) -> dict[str, Any]:
     """The ``metrics.json`` document (keys: README, "Reading a run folder")."""
     run = resolved.run
     return {
@@ -48,8 +57,8 @@ def build_metrics(resolved: Resolved, result: Any, *, trace_digest: str, trace: 
         "held_ticks": result.held_ticks,
         "late_commands": (rig or {}).get("late_commands"),
         "trace_digest": trace_digest,
-        "faults": result.faults + ([{"reason": "refused", "tick": None, "node": None, "detail": result.refused}]
-                                   if result.refused else []),
+        "faults": [f.to_json() for f in result.faults]
+        + ([Fault(FaultReason.REFUSED, detail=result.refused).to_json()] if result.refused else []),
         "frames": {
             "sent": dict(sorted(result.frames_sent.items())),
             "received": dict(sorted(result.frames_received.items())),
@@ -63,16 +72,19 @@ def build_metrics(resolved: Resolved, result: Any, *, trace_digest: str, trace: 
     }
 
 
-def write_run_folder(out_dir: Path, resolved: Resolved, result: Any, metrics: dict[str, Any],
-                     joints: Any) -> None:
+def write_run_folder(out_dir: Path, resolved: Resolved, result: Any, metrics: dict[str, Any], joints: Any) -> None:
     """Write everything but the trace (the recorder writes it while the run goes)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     write_config(resolved.doc, out_dir / "config.toml")
-    with open(out_dir / "samples.csv", "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(result.columns)
-        for row in result.rows:
-            w.writerow([f"{v:.10g}" for v in row])
+    rows = result.rows
+    if isinstance(rows, SampleStream):  # streamed during the run: read back chunk by chunk
+        rows.write_csv(out_dir / "samples.csv")
+    else:
+        with open(out_dir / "samples.csv", "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(result.columns)
+            for row in rows:
+                w.writerow([f"{v:.10g}" for v in row])
     title = f"{resolved.run.plant} / {resolved.run.law} ({resolved.run.mode}, {resolved.run.rate_hz:g} Hz)"
-    plot_run(result.columns, result.rows, joints, out_dir / "plot.png", title)
+    plot_run(result.columns, rows, joints, out_dir / "plot.png", title)

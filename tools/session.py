@@ -4,16 +4,18 @@ Topologies (``[run]`` ``mode``/``rig``/``bus``):
 
 - lockstep, rig ``inproc``: the rig is serviced in this thread while the controller waits;
 - real time, rig ``inproc``: the rig serves its own bus connection in a thread of this process;
-- rig ``process``: ``python -m rig_sim`` as a child process on the same bus;
-- rig ``none``: nothing is started; whatever answers on the bus is the rig (hardware in the loop).
+- rig ``process``: ``python -m canrig.rig_sim`` as a child process on the same bus;
+- rig ``none``: nothing is started; whatever answers on the bus is the rig (hardware in the loop);
+  ``metrics.json`` ``rig`` is then what the bus showed of it (:class:`~canrig.tools.busview.BusView`).
 
-The bus is a fresh ``virtual`` channel, a python-can-remote server started on 127.0.0.1 for the
+The bus is a fresh ``direct`` channel (canrig's lean in-process bus), a fresh ``virtual`` channel
+(python-can's), a python-can-remote server started on 127.0.0.1 for the
 run (a child process), or an external python-can bus. The trace is what the controller's
-interface sees (:class:`tools.recorder.TraceRecorder` fed by the loop). Every child process is
+interface sees (:class:`canrig.tools.recorder.TraceRecorder` fed by the loop). Every child process is
 stopped by its PID when the run ends, however it ends; Ctrl-C still shuts the drives down and
 writes the complete run folder.
 
-Ctrl-C (:class:`~tools.interrupts.InterruptGuard`) takes effect at a safe point — the loop's
+Ctrl-C (:class:`~canrig.tools.interrupts.InterruptGuard`) takes effect at a safe point — the loop's
 checkpoint, after every queued frame was handled and recorded — never in the middle of a frame;
 the loop shuts the drives down, the trace is flushed and the run folder written, and the outcome
 says ``interrupted`` (exit status 130).
@@ -22,26 +24,31 @@ says ``interrupted`` (exit status 130).
 from __future__ import annotations
 
 import json
+import os
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dbc.faultbus import FaultyBus, parse_fault
-from firmware_py.config import build_app
-from firmware_py.loop import ControlLoop, LockstepLoop, LoopResult
-from firmware_py.realtime import RealtimeLoop
-from rig_sim.node import RigNode
-from rig_sim.service import RigService
-from tools.buses import BusSpec
-from tools.procs import Children, python_module
-from tools.interrupts import InterruptGuard
-from tools.recorder import TraceRecorder, reconcile
-from tools.rundir import build_metrics, write_run_folder
-from tools.runconfig import Resolved, write_config
+from canrig.firmware_py.config import build_app
+from canrig.firmware_py.loop import ControlLoop, LockstepLoop, LoopResult
+from canrig.firmware_py.realtime import CONTROLLER_HOPS, RealtimeLoop
+from canrig.rig_sim.node import RigNode
+from canrig.rig_sim.service import RigService
+from canrig.runtime.faultbus import FaultyBus, parse_fault
+from canrig.runtime.hops import HopLog
+from canrig.runtime.rt import enter_sched_fifo, pin_cpus
+from canrig.tools.buses import BusSpec
+from canrig.tools.busview import BusView
+from canrig.tools.interrupts import InterruptGuard
+from canrig.tools.procs import Children, python_module
+from canrig.tools.recorder import TraceRecorder, reconcile
+from canrig.tools.runconfig import Resolved, write_config
+from canrig.tools.rundir import build_metrics, write_run_folder
+from canrig.tools.samples import SampleStream
 
-__all__ = ["RunOutcome", "run"]
+__all__ = ["HOP_FILES", "RunOptions", "RunOutcome", "run"]
 
 
 @dataclass
@@ -66,24 +73,31 @@ class _InprocRig:
     """The rig in this process, on its own bus connection."""
 
     def __init__(self, resolved: Resolved, spec: BusSpec, threaded: bool) -> None:
-        self.synchronous = spec.kind == "virtual"
+        self.synchronous = spec.in_process
         self.bus = spec.open()
         self.injector: FaultyBus | None = None
         setup = resolved.rig
         if setup.faults:
-            self.injector = self.bus = FaultyBus(self.bus, list(setup.faults), seed=2 * setup.seed + 1,
-                                                 period_s=setup.period_s)
+            self.injector = self.bus = FaultyBus(
+                self.bus, list(setup.faults), seed=2 * setup.seed + 1, period_s=setup.period_s
+            )
         self.service = RigService(self.bus, RigNode(resolved.rig))
         self.service.start()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         if threaded:
-            self._thread = threading.Thread(target=self.service.serve, args=(self._stop, 0.01),
-                                            name="rig", daemon=True)
+            # in real time the rig thread shares the controller's SCHED_FIFO priority, as a rig process
+            # does (it blocks on the bus, never spins); without it, a busy machine starves it
+            prio = resolved.controller.realtime.sched_fifo_priority
+            self._thread = threading.Thread(target=self._serve, args=(prio,), name="rig", daemon=True)
             self._thread.start()
 
+    def _serve(self, sched_fifo_priority: int) -> None:
+        enter_sched_fifo(sched_fifo_priority)  # this thread only; refused (not root): normal scheduling
+        self.service.serve(self._stop, 0.01)
+
     def pump(self) -> int | None:
-        """Service the rig; on the virtual bus (synchronous delivery) return how many frames it
+        """Service the rig; on an in-process bus (synchronous delivery) return how many frames it
         handled, so 0 tells the controller nothing more is coming; elsewhere ``None``."""
         handled = self.service.service()
         return handled if self.synchronous else None
@@ -109,22 +123,74 @@ def _fifo_args(resolved: Resolved) -> list[str]:
     return ["--sched-fifo", str(prio)] if resolved.run.mode == "realtime" and prio else []
 
 
-def _start_bus(resolved: Resolved, children: Children, out_dir: Path) -> BusSpec:
+@dataclass(frozen=True)
+class RunOptions:
+    """How a run is carried out, beyond its configuration (nothing here changes the trace).
+
+    :ivar relay: the bus server of ``bus = "remote"``: ``hub`` (canrig's one-thread relay) or
+        ``can-remote`` (python-can-remote's RemoteServer); both speak python-can-remote's protocol.
+    :ivar hops: mark every tick's hops in the controller, the bus server (hub) and the rig process,
+        into ``hops-*.bin`` in the run folder (``canrig hops``).
+    :ivar cpus: CPU affinity per process (``controller``, ``rig``, ``server``), e.g.
+        ``{"controller": (1,), "rig": (0,), "server": (0,)}``; empty: the scheduler decides.
+    """
+
+    relay: str = "hub"
+    hops: bool = False
+    cpus: dict[str, tuple[int, ...]] = field(default_factory=dict)
+
+    def cpu_args(self, process: str) -> list[str]:
+        return [a for c in self.cpus.get(process, ()) for a in ("--cpu", str(c))]
+
+
+#: Hop files in the run folder, per process.
+HOP_FILES = {"controller": "hops-controller.bin", "hub": "hops-hub.bin", "rig": "hops-rig.bin"}
+
+
+def _start_bus(resolved: Resolved, children: Children, out_dir: Path, options: RunOptions) -> BusSpec:
     run = resolved.run
+    if run.bus == "direct":
+        return BusSpec.direct()
     if run.bus == "virtual":
         return BusSpec.virtual()
     if run.bus == "remote":
-        server = children.start("bus server", python_module("tools.busserver", *_fifo_args(resolved)),
-                                out_dir / "busserver.log", capture_stdout=True)
+        server = children.start(
+            "bus server",
+            python_module(
+                "canrig.tools.busserver",
+                "--relay",
+                options.relay,
+                *_fifo_args(resolved),
+                *options.cpu_args("server"),
+                *(["--hops", str(out_dir / HOP_FILES["hub"])] if options.hops and options.relay == "hub" else []),
+            ),
+            out_dir / "busserver.log",
+            capture_stdout=True,
+        )
         url = server.readline(timeout_s=20.0)
         return BusSpec("remote", "remote", url)
     return BusSpec("external", run.interface, run.channel, run.bitrate)
 
 
-def _start_rig_process(resolved: Resolved, children: Children, spec: BusSpec, out_dir: Path) -> Path:
+def _start_rig_process(
+    resolved: Resolved, children: Children, spec: BusSpec, out_dir: Path, options: RunOptions
+) -> Path:
     rig_dir = out_dir / "rig"
-    children.start("rig", python_module("rig_sim", "--config", str(out_dir / "config.toml"), "--out",
-                                        str(rig_dir), *_fifo_args(resolved), *spec.argv()), out_dir / "rig.log")
+    children.start(
+        "rig",
+        python_module(
+            "canrig.rig_sim",
+            "--config",
+            str(out_dir / "config.toml"),
+            "--out",
+            str(rig_dir),
+            *_fifo_args(resolved),
+            *options.cpu_args("rig"),
+            *(["--hops", str(out_dir / HOP_FILES["rig"])] if options.hops else []),
+            *spec.argv(),
+        ),
+        out_dir / "rig.log",
+    )
     return rig_dir / "rig-metrics.json"
 
 
@@ -136,23 +202,47 @@ def _trace_name(trace_file: Path, out_dir: Path) -> str:
         return str(trace_file.resolve())
 
 
-def run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] | None = None,
-        trace_path: Path | None = None) -> RunOutcome:
+def run(
+    resolved: Resolved,
+    out_dir: Path,
+    progress: Callable[[int, int], None] | None = None,
+    trace_path: Path | None = None,
+    options: RunOptions | None = None,
+    monitor: Callable[[BusSpec], Callable[[], None]] | None = None,
+) -> RunOutcome:
     """Run *resolved* and write the run folder *out_dir*.
 
     :param trace_path: the trace file, its format chosen by suffix (default ``out_dir/trace.log``).
+    :param options: relay, hop marks, CPU affinity (:class:`RunOptions`; defaults otherwise).
+    :param monitor: called with the run's bus as soon as it exists, before any node sends (``canrig
+        run --monitor``); it returns the function that stops it once the loop has ended, before
+        the bus server is stopped.
     :raises ValueError: if *trace_path* has no trace format's suffix.
     :raises OSError: if a bus cannot be opened or a child process cannot start (nothing is left
         running).
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     trace_file = Path(trace_path) if trace_path is not None else out_dir / "trace.log"
-    with InterruptGuard() as guard:
-        return _run(resolved, out_dir, progress, trace_file, guard)
+    options = options or RunOptions()
+    pinned = os.sched_getaffinity(0) if options.cpus.get("controller") else None
+    try:
+        with InterruptGuard() as guard:
+            guard.arm()  # the loop checkpoints from its first wait on; a Ctrl-C before waits for it
+            return _run(resolved, out_dir, progress, trace_file, guard, options, monitor)
+    finally:
+        if pinned is not None:
+            pin_cpus(tuple(pinned))
 
 
-def _run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None] | None, trace_file: Path,
-         guard: InterruptGuard) -> RunOutcome:
+def _run(
+    resolved: Resolved,
+    out_dir: Path,
+    progress: Callable[[int, int], None] | None,
+    trace_file: Path,
+    guard: InterruptGuard,
+    options: RunOptions,
+    monitor: Callable[[BusSpec], Callable[[], None]] | None = None,
+) -> RunOutcome:
     run_p = resolved.run
     out_dir.mkdir(parents=True, exist_ok=True)
     write_config(resolved.doc, out_dir / "config.toml")
@@ -162,20 +252,24 @@ def _run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None]
     inproc: _InprocRig | None = None
     ctrl_injector: FaultyBus | None = None
     recorder: TraceRecorder | None = None
+    view: BusView | None = None
     rig_metrics_file: Path | None = None
     result: LoopResult | None = None
+    detach: Callable[[], None] | None = None
     try:
-        spec = _start_bus(resolved, children, out_dir)
+        spec = _start_bus(resolved, children, out_dir, options)
+        if monitor is not None:
+            detach = monitor(spec)
         ctrl_bus = spec.open()
         buses.append(ctrl_bus)
         ctrl_faults = [f for f in map(parse_fault, run_p.faults) if f.side == "ctrl"]
         if ctrl_faults:
-            ctrl_injector = ctrl_bus = FaultyBus(ctrl_bus, ctrl_faults, seed=2 * run_p.seed + 2,
-                                                 period_s=run_p.period_s)
+            ctrl_injector = ctrl_bus = FaultyBus(
+                ctrl_bus, ctrl_faults, seed=2 * run_p.seed + 2, period_s=run_p.period_s
+            )
             buses[-1] = ctrl_bus
         app = build_app(resolved.controller)
-        recorder = TraceRecorder(trace_file, deferred=realtime,
-                                 sim_period_s=None if realtime else run_p.period_s)
+        recorder = TraceRecorder(trace_file, deferred=realtime, sim_period_s=None if realtime else run_p.period_s)
         idle = None
         if run_p.rig == "inproc":
             inproc = _InprocRig(resolved, spec, threaded=realtime)
@@ -189,20 +283,38 @@ def _run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None]
 
                 idle = pump_and_checkpoint
         elif run_p.rig == "process":
-            rig_metrics_file = _start_rig_process(resolved, children, spec, out_dir)
+            rig_metrics_file = _start_rig_process(resolved, children, spec, out_dir, options)
+        else:  # a rig canrig did not start: its counters are what the bus shows (tools/busview.py)
+            view = BusView(recorder, run_p.period_s)
         common: dict[str, Any] = dict(
-            rate_hz=run_p.rate_hz, ticks=run_p.ticks, params=resolved.controller.controller,
-            boot="reset" if run_p.rig == "none" else "wait", sink=recorder, idle=idle, progress=progress,
+            rate_hz=run_p.rate_hz,
+            ticks=run_p.ticks,
+            params=resolved.controller.controller,
+            boot="reset" if run_p.rig == "none" else "wait",
+            sink=view if view is not None else recorder,
+            idle=idle,
+            progress=progress,
             checkpoint=guard.checkpoint,
             should_abort=children.dead if children.started else None,
+            bringup=resolved.controller.bringup,
+            samples=SampleStream(out_dir / ".samples.f64", app.columns),
         )
         loop: ControlLoop
+        hops: HopLog | None = None
         if realtime:
-            loop = RealtimeLoop(ctrl_bus, app, realtime=resolved.controller.realtime, **common)
+            if options.cpus.get("controller"):
+                refused = pin_cpus(options.cpus["controller"])
+                if refused:
+                    raise OSError(refused)
+            if options.hops:
+                hops = HopLog("controller", CONTROLLER_HOPS)
+            loop = RealtimeLoop(ctrl_bus, app, realtime=resolved.controller.realtime, hops=hops, **common)
         else:
             loop = LockstepLoop(ctrl_bus, app, **common)
         result = loop.run()
         guard.hold()
+        if hops is not None:
+            hops.write(out_dir / HOP_FILES["controller"])
     finally:
         guard.hold()
         if inproc is not None:
@@ -211,14 +323,27 @@ def _run(resolved: Resolved, out_dir: Path, progress: Callable[[int, int], None]
             bus.shutdown()
         if recorder is not None:
             recorder.close()
+        if detach is not None:
+            detach()
         children.stop_all()
-    rig_metrics = inproc.metrics() if inproc is not None else _read_json(rig_metrics_file)
+    rig_metrics: dict[str, Any] | None
+    if inproc is not None:
+        rig_metrics = inproc.metrics()
+    elif view is not None:
+        rig_metrics = view.metrics()
+    else:
+        rig_metrics = _read_json(rig_metrics_file)
     per_message = dict(sorted(recorder.counts.items()))
-    trace = {"file": _trace_name(recorder.path, out_dir), "format": recorder.format, "frames": recorder.frames,
-             "per_message": per_message,
-             "reconciliation": reconcile(result.frames_sent, (rig_metrics or {}).get("frames_sent", {}), per_message)}
-    metrics = build_metrics(resolved, result, trace_digest=recorder.trace_digest, trace=trace,
-                            rig=rig_metrics, joints=app.joints)
+    trace = {
+        "file": _trace_name(recorder.path, out_dir),
+        "format": recorder.format,
+        "frames": recorder.frames,
+        "per_message": per_message,
+        "reconciliation": reconcile(result.frames_sent, (rig_metrics or {}).get("frames_sent", {}), per_message),
+    }
+    metrics = build_metrics(
+        resolved, result, trace_digest=recorder.trace_digest, trace=trace, rig=rig_metrics, joints=app.joints
+    )
     metrics["controller"] = app.diagnostics()
     if children.exit_codes:
         metrics["children"] = children.exit_codes

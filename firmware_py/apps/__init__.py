@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from firmware_py.apps.arm2 import ARM2_LAWS, Arm2App, Arm2Task
-from firmware_py.apps.base import App, JointSpec
-from firmware_py.apps.sea import SEA_LAWS, SeaApp, SeaTask
+from canrig.firmware_py.apps.arm2 import ARM2_LAWS, Arm2App, Arm2Task
+from canrig.firmware_py.apps.base import App, JointSpec
+from canrig.firmware_py.apps.sea import SEA_LAWS, SeaApp, SeaTask
 
-__all__ = ["App", "JointSpec", "APPS", "laws_for"]
+__all__ = ["APPS", "App", "JointSpec", "laws_for"]
 
 #: plant -> (application class, ``[controller.<plant>]`` dataclass, law -> tables)
 APPS: dict[str, tuple[type, type, dict[str, dict[str, type]]]] = {

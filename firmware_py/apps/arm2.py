@@ -5,7 +5,7 @@ Positions only: the law sees q (17-bit joint encoders), the reference's exact qd
 the pseudo-velocity xi of eq. 2; no velocity is measured or differenced.
 
 Before the drives are enabled, :meth:`Arm2App.preflight` checks the a-priori bound of eq. 4
-(:mod:`firmware_py.laws.torque_bound`) for the saturated laws: if a joint's bound exceeds its drive
+(:mod:`canrig.firmware_py.laws.torque_bound`) for the saturated laws: if a joint's bound exceeds its drive
 limit the controller refuses to start (``StartupRefused``, exit 2), unless ``run.force`` is set
 (``canrig run --force``). The linear law has no bound: it runs, and the limiter clamps it.
 """
@@ -13,21 +13,22 @@ limit the controller refuses to start (``StartupRefused``, exit 2), unless ``run
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
-from dbc.configfile import require
-from firmware_py.apps.base import DBC_TORQUE_MAX_NM, App, JointSpec, Plausibility
-from firmware_py.errors import StartupRefused
-from firmware_py.estimate import PseudoVelocityFilter, PseudoVelocityParams
-from firmware_py.feedback import UnwrappedAngle
-from firmware_py.laws.bounded import AtanGains, BoundedTrackingLaw, LinearGains, TanhGains
-from firmware_py.laws.torque_bound import BoundTerms, torque_bounds
-from firmware_py.limit import TorqueLimiter
-from firmware_py.models.arm2 import Arm2Model
-from firmware_py.plan.reference import ArmReference, ArmReferenceParams
+from canrig.dbc.message_codec import Value
+from canrig.firmware_py.apps.base import App, JointSpec, Plausibility, dbc_torque_max_nm
+from canrig.firmware_py.decode import JOINT_POSITION
+from canrig.firmware_py.errors import StartupRefused
+from canrig.firmware_py.estimate import PseudoVelocityFilter, PseudoVelocityParams
+from canrig.firmware_py.feedback import UnwrappedAngle
+from canrig.firmware_py.laws.bounded import AtanGains, BoundedTrackingLaw, LinearGains, TanhGains
+from canrig.firmware_py.laws.torque_bound import BoundTerms, torque_bounds
+from canrig.firmware_py.limit import TorqueLimiter
+from canrig.firmware_py.models.arm2 import Arm2Model
+from canrig.firmware_py.plan.reference import ArmReference, ArmReferenceParams
+from canrig.runtime.configfile import require
 
-__all__ = ["Arm2Task", "Arm2App", "ARM2_LAWS"]
-
+__all__ = ["ARM2_LAWS", "Arm2App", "Arm2Task"]
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,7 @@ class Arm2Task:
     max_speed_rad_s: float = 20.0
     #: The limiter's symmetric limits per joint (Nm): the drives' 120 and 20 Nm.
     torque_limit_nm: tuple[float, ...] = (120.0, 20.0)
-    #: Reading of eq. 4 for the pre-flight check (see firmware_py.laws.torque_bound).
+    #: Reading of eq. 4 for the pre-flight check (see canrig.firmware_py.laws.torque_bound).
     torque_bound: Literal["pointwise", "printed"] = "pointwise"
 
     def __post_init__(self) -> None:
@@ -59,16 +60,29 @@ class Arm2Task:
             require(len(v) == 2, key, list(v), "must have one value per joint (2)")
         require(self.base_inertia_kg_m2 > 0, "base_inertia_kg_m2", self.base_inertia_kg_m2, "must be > 0")
         require(self.distal_inertia_kg_m2 > 0, "distal_inertia_kg_m2", self.distal_inertia_kg_m2, "must be > 0")
-        require(all(0 < x <= DBC_TORQUE_MAX_NM for x in self.torque_limit_nm), "torque_limit_nm",
-                list(self.torque_limit_nm), f"every value must be in (0, {DBC_TORQUE_MAX_NM:g}] (TORQUE_COMMAND range)")
+        require(
+            all(0 < x <= dbc_torque_max_nm() for x in self.torque_limit_nm),
+            "torque_limit_nm",
+            list(self.torque_limit_nm),
+            f"every value must be in (0, {dbc_torque_max_nm():g}] (TORQUE_COMMAND range)",
+        )
         require(self.max_speed_rad_s > 0, "max_speed_rad_s", self.max_speed_rad_s, "must be > 0")
-        require(0 < self.counts_per_rev <= 1 << 24, "counts_per_rev", self.counts_per_rev,
-                "must be in (0, 16777216] (24-bit JOINT_POSITION position)")
+        require(
+            0 < self.counts_per_rev <= 1 << 24,
+            "counts_per_rev",
+            self.counts_per_rev,
+            "must be in (0, 16777216] (24-bit JOINT_POSITION position)",
+        )
 
     def model(self) -> Arm2Model:
         """The controller's model built from this table."""
-        return Arm2Model(self.base_inertia_kg_m2, self.coupling_inertia_kg_m2, self.distal_inertia_kg_m2,
-                         self.gravity_nm, self.viscous_nm_s_per_rad)
+        return Arm2Model(
+            self.base_inertia_kg_m2,
+            self.coupling_inertia_kg_m2,
+            self.distal_inertia_kg_m2,
+            self.gravity_nm,
+            self.viscous_nm_s_per_rad,
+        )
 
 
 #: law name -> the ``[controller.<table>]`` tables it reads. The first law is the plant's default.
@@ -79,9 +93,23 @@ ARM2_LAWS: dict[str, dict[str, type]] = {
 }
 
 _COLUMNS = (
-    "t_s", "q1_ref_rad", "q1_rad", "q2_ref_rad", "q2_rad", "q1_ref_dot_rad_s", "q2_ref_dot_rad_s",
-    "e1_rad", "e2_rad", "xi1_rad_s", "xi2_rad_s", "ff1_nm", "ff2_nm",
-    "tau1_demand_nm", "tau2_demand_nm", "tau1_cmd_nm", "tau2_cmd_nm",
+    "t_s",
+    "q1_ref_rad",
+    "q1_rad",
+    "q2_ref_rad",
+    "q2_rad",
+    "q1_ref_dot_rad_s",
+    "q2_ref_dot_rad_s",
+    "e1_rad",
+    "e2_rad",
+    "xi1_rad_s",
+    "xi2_rad_s",
+    "ff1_nm",
+    "ff2_nm",
+    "tau1_demand_nm",
+    "tau2_demand_nm",
+    "tau1_cmd_nm",
+    "tau2_cmd_nm",
 )
 
 
@@ -98,28 +126,40 @@ class Arm2App(App):
     feedback_role = "joint_position"
     columns = _COLUMNS
 
-    def __init__(self, law_name: str, task: Arm2Task, tables: dict[str, object], period_s: float) -> None:
+    def __init__(self, law_name: str, task: Arm2Task, tables: dict[str, Any], period_s: float) -> None:
         if law_name not in ARM2_LAWS:
             raise ValueError(f"unknown arm2 law {law_name!r} (valid: {', '.join(ARM2_LAWS)})")
         self.law_name = law_name
         self.task = task
         self.period_s = period_s
         self.model = task.model()
-        self.reference = ArmReference(tables["reference"])  # type: ignore[arg-type]
-        self.filter = PseudoVelocityFilter(tables["pseudo_velocity"], 2, period_s)  # type: ignore[arg-type]
+        self.reference = ArmReference(tables["reference"])
+        self.filter = PseudoVelocityFilter(tables["pseudo_velocity"], 2, period_s)
         self.law = BoundedTrackingLaw(law_name, tables[law_name], self.model)
         #: Eq. 4 per joint (the model part also for the linear law, whose total is ``None``).
         self.bounds: tuple[BoundTerms, ...] = torque_bounds(
-            self.model, self.reference, self.law.feedback_bound_nm, task.torque_bound, step_s=min(period_s, 1e-3))
+            self.model, self.reference, self.law.feedback_bound_nm, task.torque_bound, step_s=min(period_s, 1e-3)
+        )
         self.limiters = tuple(TorqueLimiter(lim) for lim in task.torque_limit_nm)
-        self.angles = tuple(UnwrappedAngle(task.counts_per_rev, task.counts_per_rev, signed_raw=False)
-                            for _ in self.node_ids)
+        self.angles = tuple(
+            UnwrappedAngle(task.counts_per_rev, task.counts_per_rev, signed_raw=False) for _ in self.node_ids
+        )
         self.plausibility = Plausibility(task.max_speed_rad_s, period_s)
-        self.joints = tuple(JointSpec(
-            name=f"joint{i}", node=i, target_rad=None, motion_end_s=None,
-            position_col=f"q{i}_rad", reference_col=f"q{i}_ref_rad", demand_col=f"tau{i}_demand_nm",
-            command_col=f"tau{i}_cmd_nm", torque_limit_nm=task.torque_limit_nm[i - 1],
-            torque_bound_nm=self.bounds[i - 1].total_nm) for i in self.node_ids)
+        self.joints = tuple(
+            JointSpec(
+                name=f"joint{i}",
+                node=i,
+                target_rad=None,
+                motion_end_s=None,
+                position_col=f"q{i}_rad",
+                reference_col=f"q{i}_ref_rad",
+                demand_col=f"tau{i}_demand_nm",
+                command_col=f"tau{i}_cmd_nm",
+                torque_limit_nm=task.torque_limit_nm[i - 1],
+                torque_bound_nm=self.bounds[i - 1].total_nm,
+            )
+            for i in self.node_ids
+        )
         self.refusal: str | None = None
         self.reset()
 
@@ -138,8 +178,10 @@ class Arm2App(App):
         for b, j in zip(self.bounds, self.joints):
             total = b.total_nm
             if total is not None and total > j.torque_limit_nm:
-                out.append(f"joint {b.joint} (node {j.node}): a-priori torque bound {total:.2f} Nm "
-                           f"(eq. 4 of Liu 2009, {b.mode}) exceeds the drive limit {j.torque_limit_nm:g} Nm")
+                out.append(
+                    f"joint {b.joint} (node {j.node}): a-priori torque bound {total:.2f} Nm "
+                    f"(eq. 4 of Liu 2009, {b.mode}) exceeds the drive limit {j.torque_limit_nm:g} Nm"
+                )
         return out
 
     def preflight(self) -> None:
@@ -156,18 +198,31 @@ class Arm2App(App):
 
     def diagnostics(self) -> dict[str, object]:
         """The bound check: per joint the bound and its terms, and whether a refusal was forced."""
-        return {"torque_bound": {
-            "mode": self.bounds[0].mode if self.bounds else None,
-            "forced": bool(self.forced and self.refusal),
-            "refusal": self.refusal,
-            "joints": [{"joint": b.joint, "bound_nm": b.total_nm, "model_nm": b.model_nm,
-                        "inertia_nm": b.inertia_nm, "coriolis_nm": b.coriolis_nm, "gravity_nm": b.gravity_nm,
-                        "friction_nm": b.friction_nm, "feedback_nm": b.feedback_nm, "at_s": b.at_s,
-                        "limit_nm": j.torque_limit_nm} for b, j in zip(self.bounds, self.joints)],
-        }}
+        return {
+            "torque_bound": {
+                "mode": self.bounds[0].mode if self.bounds else None,
+                "forced": bool(self.forced and self.refusal),
+                "refusal": self.refusal,
+                "joints": [
+                    {
+                        "joint": b.joint,
+                        "bound_nm": b.total_nm,
+                        "model_nm": b.model_nm,
+                        "inertia_nm": b.inertia_nm,
+                        "coriolis_nm": b.coriolis_nm,
+                        "gravity_nm": b.gravity_nm,
+                        "friction_nm": b.friction_nm,
+                        "feedback_nm": b.feedback_nm,
+                        "at_s": b.at_s,
+                        "limit_nm": j.torque_limit_nm,
+                    }
+                    for b, j in zip(self.bounds, self.joints)
+                ],
+            }
+        }
 
-    def tick(self, k: int, t_s: float, feedback: dict[int, tuple]) -> tuple[list[float], tuple]:
-        q = [a.peek(int(feedback[n][0])) for a, n in zip(self.angles, self.node_ids)]
+    def tick(self, k: int, t_s: float, feedback: dict[int, tuple[Value, ...]]) -> tuple[list[float], tuple[float, ...]]:
+        q = [a.peek(int(feedback[n][JOINT_POSITION])) for a, n in zip(self.angles, self.node_ids)]
         self.plausibility.check(k, tuple(q), ("joint 1", "joint 2"))
         for a in self.angles:
             a.commit()
@@ -178,6 +233,23 @@ class Arm2App(App):
         demand = self.law.update(q, qd, qd_dot, qd_ddot, xi)
         cmd = [lim(d) for lim, d in zip(self.limiters, demand)]
         ff = self.law.feedforward_nm
-        row = (t_s, qd[0], q[0], qd[1], q[1], qd_dot[0], qd_dot[1], e[0], e[1], xi[0], xi[1], ff[0], ff[1],
-               demand[0], demand[1], cmd[0], cmd[1])
+        row = (
+            t_s,
+            qd[0],
+            q[0],
+            qd[1],
+            q[1],
+            qd_dot[0],
+            qd_dot[1],
+            e[0],
+            e[1],
+            xi[0],
+            xi[1],
+            ff[0],
+            ff[1],
+            demand[0],
+            demand[1],
+            cmd[0],
+            cmd[1],
+        )
         return cmd, row

@@ -5,14 +5,23 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
-from dbc import message
-from dbc.errors import FrameError
-from firmware_py.limit import TorqueLimiter
+from canrig.dbc import message
+from canrig.dbc.errors import ContractError, FrameError
+from canrig.dbc.message_codec import Value
+from canrig.firmware_py.limit import TorqueLimiter
 
-__all__ = ["JointSpec", "App", "Plausibility", "DBC_TORQUE_MAX_NM"]
+__all__ = ["App", "JointSpec", "Plausibility", "dbc_torque_max_nm"]
 
-#: The largest torque a TORQUE_COMMAND frame can carry (Nm), from the DBC.
-DBC_TORQUE_MAX_NM = float(message("TORQUE_COMMAND_1").get_signal_by_name("target_torque").maximum)
+
+def dbc_torque_max_nm() -> float:
+    """The largest torque a TORQUE_COMMAND frame can carry (Nm), from the DBC (read when asked).
+
+    :raises ContractError: if the DBC cannot be loaded or lacks the signal.
+    """
+    maximum = message("TORQUE_COMMAND_1").get_signal_by_name("target_torque").maximum
+    if maximum is None:
+        raise ContractError("TORQUE_COMMAND_1.target_torque has no maximum in the DBC")
+    return float(maximum)
 
 
 class Plausibility:
@@ -44,8 +53,11 @@ class Plausibility:
         step = self.max_speed_rad_s * elapsed * self.period_s
         for name, p, q in zip(names, positions, self._last):
             if abs(p - q) > step:
-                raise FrameError("implausible", f"tick {k}: {name} moved {p - q:+.4f} rad in {elapsed} period(s) "
-                                 f"(limit {self.max_speed_rad_s:g} rad/s)")
+                raise FrameError(
+                    "implausible",
+                    f"tick {k}: {name} moved {p - q:+.4f} rad in {elapsed} period(s) "
+                    f"(limit {self.max_speed_rad_s:g} rad/s)",
+                )
         return elapsed
 
     def accept(self, k: int, positions: tuple[float, ...]) -> None:
@@ -60,7 +72,7 @@ class JointSpec:
     A *set-point* joint (the SEA link) has a ``target_rad`` and a ``motion_end_s`` after which
     its reference is at rest. A *tracking* joint (the arm's, whose reference moves forever) has
     both ``None``: there is no target to overshoot and no rest to vibrate about, so the metrics
-    measure it against the moving reference (see :mod:`tools.metrics`).
+    measure it against the moving reference (see :mod:`canrig.tools.metrics`).
     """
 
     name: str
@@ -75,7 +87,7 @@ class JointSpec:
     demand_col: str
     command_col: str
     torque_limit_nm: float
-    #: A-priori bound on |demand| the firmware checked before enabling (Nm); ``None``: no bound.
+    #: A-priori bound on ``|demand|`` the firmware checked before enabling (Nm); ``None``: no bound.
     torque_bound_nm: float | None = None
 
     @property
@@ -105,7 +117,7 @@ class App(ABC):
         """Back to the state before tick 0."""
 
     @abstractmethod
-    def tick(self, k: int, t_s: float, feedback: dict[int, tuple]) -> tuple[list[float], tuple]:
+    def tick(self, k: int, t_s: float, feedback: dict[int, tuple[Value, ...]]) -> tuple[list[float], tuple[float, ...]]:
         """Compute tick *k* at nominal time *t_s* from the decoded feedback per node.
 
         :returns: the limited torque per node (Nm, in :attr:`node_ids` order) and the log row.
@@ -115,8 +127,8 @@ class App(ABC):
     #: still reported in :meth:`diagnostics`.
     forced: bool = False
 
-    def preflight(self) -> None:
-        """Checks before the drives are enabled; raise :class:`~firmware_py.errors.StartupRefused`
+    def preflight(self) -> None:  # noqa: B027 - optional hook: most apps have nothing to check
+        """Checks before the drives are enabled; raise :class:`~canrig.firmware_py.errors.StartupRefused`
         to refuse (unless :attr:`forced`). Default: nothing to check."""
 
     def diagnostics(self) -> dict[str, object]:

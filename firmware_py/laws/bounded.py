@@ -5,10 +5,10 @@ controller's model:
 
     tau = M(q) qd'' + C(q, qd') qd' + G(q) + Fv qd'  +  Kp phi(Ke e) + Kd phi(Kxi xi)     (eq. 3)
 
-- ``atan`` (eq. 20, the paper's law): ``phi = arctan`` with error gains Ke, Kxi >= 1; |phi| < p = pi/2.
+- ``atan`` (eq. 20, the paper's law): ``phi = arctan`` with error gains Ke, Kxi >= 1; ``|phi| < p = pi/2``.
   (The paper writes "tan"; it means arctan, Fig. 1.)
 - ``tanh`` (eq. 22, Santibanez and Kelly): ``Kp tanh(e) + Kd tanh(xi)``, i.e. phi = tanh with
-  Ke = Kxi = I; |phi| < p = 1.
+  Ke = Kxi = I; ``|phi| < p = 1``.
 - ``linear`` (eq. 21, Loria and Ortega): ``Kp e + Kd xi``: no saturation, hence no a-priori bound.
 
 Paper gains (section 6): Kp = diag(4.5, 4), Kd = diag(1.5, 0.5), Ke = Kxi = diag(3, 2).
@@ -22,9 +22,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from dbc.configfile import require
+from canrig.runtime.configfile import require
 
-__all__ = ["AtanGains", "TanhGains", "LinearGains", "SATURATION_LEVEL", "BoundedTrackingLaw"]
+__all__ = ["SATURATION_LEVEL", "AtanGains", "BoundedTrackingLaw", "LinearGains", "TanhGains"]
 
 _N = 2  # joints of paper B's arm
 
@@ -44,7 +44,9 @@ def _check(gains: Any, positive: tuple[str, ...], at_least_one: tuple[str, ...] 
 class AtanGains:
     """Table ``[controller.atan]``: eq. 20 of Liu 2009."""
 
+    #: Kp per joint: Kp atan(Ke e) is at most Kp pi/2 (Nm).
     kp: tuple[float, ...] = (4.5, 4.0)
+    #: Kd per joint: Kd atan(Kxi xi) is at most Kd pi/2 (Nm).
     kd: tuple[float, ...] = (1.5, 0.5)
     #: Ke, error gain inside the saturation (>= 1).
     ke: tuple[float, ...] = (3.0, 2.0)
@@ -59,7 +61,9 @@ class AtanGains:
 class TanhGains:
     """Table ``[controller.tanh]``: eq. 22 of Liu 2009."""
 
+    #: Kp per joint: Kp tanh(e) is at most Kp (Nm).
     kp: tuple[float, ...] = (4.5, 4.0)
+    #: Kd per joint: Kd tanh(xi) is at most Kd (Nm).
     kd: tuple[float, ...] = (1.5, 0.5)
 
     def __post_init__(self) -> None:
@@ -70,14 +74,16 @@ class TanhGains:
 class LinearGains:
     """Table ``[controller.linear]``: eq. 21 of Liu 2009."""
 
+    #: Kp per joint, on the position error e (Nm/rad); unbounded: the limiter clamps.
     kp: tuple[float, ...] = (4.5, 4.0)
+    #: Kd per joint, on the pseudo-velocity xi (Nm s/rad).
     kd: tuple[float, ...] = (1.5, 0.5)
 
     def __post_init__(self) -> None:
         _check(self, ("kp", "kd"))
 
 
-#: Saturation function -> p = sup |phi| (property Q3); ``None``: unbounded.
+#: Saturation function -> ``p = sup |phi|`` (property Q3); ``None``: unbounded.
 SATURATION_LEVEL: dict[str, float | None] = {"atan": math.pi / 2.0, "tanh": 1.0, "linear": None}
 
 _PHI: dict[str, Callable[[float], float]] = {"atan": math.atan, "tanh": math.tanh, "linear": lambda x: x}
@@ -105,7 +111,7 @@ class BoundedTrackingLaw:
         self.kd = tuple(gains.kd)
         self.ke = tuple(getattr(gains, "ke", (1.0,) * n))
         self.kxi = tuple(getattr(gains, "kxi", (1.0,) * n))
-        #: p = sup |phi| (``None`` for the linear law).
+        #: ``p = sup |phi|`` (``None`` for the linear law).
         self.level = SATURATION_LEVEL[kind]
         self.reset()
 
@@ -123,8 +129,14 @@ class BoundedTrackingLaw:
             return None
         return tuple((kp + kd) * self.level for kp, kd in zip(self.kp, self.kd))
 
-    def update(self, q: Sequence[float], qd: Sequence[float], qd_dot: Sequence[float], qd_ddot: Sequence[float],
-               xi: Sequence[float]) -> list[float]:
+    def update(
+        self,
+        q: Sequence[float],
+        qd: Sequence[float],
+        qd_dot: Sequence[float],
+        qd_ddot: Sequence[float],
+        xi: Sequence[float],
+    ) -> list[float]:
         """Torque demand per joint (Nm).
 
         :param q: measured joint positions (rad).

@@ -28,10 +28,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from dbc.configfile import require
+from canrig.runtime.configfile import require
 
-__all__ = ["SgcGains", "OgcGains", "EscGains", "SgcLaw", "OgcLaw", "EscLaw", "NewtonResult",
-           "solve_link_equilibrium"]
+__all__ = ["EscGains", "EscLaw", "NewtonResult", "OgcGains", "OgcLaw", "SgcGains", "SgcLaw", "solve_link_equilibrium"]
 
 
 def _check_pd(kp: float, kd: float) -> None:
@@ -162,8 +161,14 @@ class NewtonResult:
     converged: bool
 
 
-def solve_link_equilibrium(theta: float, gravity_nm: float, stiffness_nm_per_rad: float, start_rad: float,
-                           tolerance_rad: float, max_iterations: int) -> NewtonResult:
+def solve_link_equilibrium(
+    theta: float,
+    gravity_nm: float,
+    stiffness_nm_per_rad: float,
+    start_rad: float,
+    tolerance_rad: float,
+    max_iterations: int,
+) -> NewtonResult:
     """Newton-Raphson on ``G sin(qb) - K (theta - qb) = 0`` (the iteration under eq. 40).
 
     Stops when a step is smaller than *tolerance_rad* (converged) or after *max_iterations* steps.
@@ -194,8 +199,9 @@ class EscLaw(_Regulator):
     def __init__(self, gains: EscGains, stiffness_nm_per_rad: float, gravity_nm: float, target_rad: float) -> None:
         super().__init__(stiffness_nm_per_rad, gravity_nm, target_rad)
         if not stiffness_nm_per_rad > abs(gravity_nm):
-            raise ValueError(f"ESC needs K > G for a unique link equilibrium (K = {stiffness_nm_per_rad}, "
-                             f"G = {gravity_nm})")
+            raise ValueError(
+                f"ESC needs K > G for a unique link equilibrium (K = {stiffness_nm_per_rad}, G = {gravity_nm})"
+            )
         self.gains = gains
         self.reset()
 

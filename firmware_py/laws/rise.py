@@ -1,4 +1,4 @@
-"""RISE tracking law for the SEA motor (eqs. 19-20 of Yin et al. 2018).
+"""RISE tracking law for the SEA motor (eqs. 19-20 of Yin et al. 2018)::
 
     e1 = theta_d - theta,     e2 = e1' + l1 e1                                     (eq. 19)
     tau_m = tau1 + K (theta - q)
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dbc.configfile import require
+from canrig.runtime.configfile import require
 
 __all__ = ["RiseGains", "RiseLaw"]
 
@@ -27,9 +27,13 @@ __all__ = ["RiseGains", "RiseLaw"]
 class RiseGains:
     """Table ``[controller.rise]``: the paper's symbols."""
 
+    #: lambda_1 of e2 = e1' + l1 e1 (1/s); eq. 32 needs > 1/2.
     l1: float = 5.0
+    #: lambda_2: the law's gain (l2 + 1) on e2 (Nm s/rad); eq. 32 needs > 0.
     l2: float = 10.0
+    #: alpha: integral gain (l2 + 1) alpha on e2 (1/s); eq. 32 needs > 1/2.
     alpha: float = 5.0
+    #: beta: gain of the integrated sgn(e2) term (Nm/s); eq. 32 needs > 0.
     beta: float = 10.0
 
     def __post_init__(self) -> None:

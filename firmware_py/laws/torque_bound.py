@@ -1,6 +1,6 @@
 """The a-priori torque bound of paper B (eq. 4 of Liu et al. 2009), checked before enabling.
 
-From the law (eq. 3) and properties P2-P4 and Q3, every joint's torque obeys
+From the law (eq. 3) and properties P2-P4 and Q3, every joint's torque obeys::
 
     |tau_i| <= ||M_i(q)||_M ||qd''||_M + ||C_i(q, qd')||_M ||qd'||_M + ||G_i(q)||_M
                + f_vi |qd_i'|_M + (k_pi + k_di) p                                          (eq. 4)
@@ -20,9 +20,9 @@ Two readings, both rigorous (``[controller.arm2] torque_bound``):
   + ||G_i||_M + (k_pi + k_di) p``. The maxima of the factors do not occur at the same instant, so
   this is tighter (paper gains: 116.6 Nm and 14.2 Nm for atan) and the paper's gains pass.
 
-The maxima over q are closed-form (:class:`~firmware_py.models.arm2.Arm2Model`); the maxima over t
+The maxima over q are closed-form (:class:`~canrig.firmware_py.models.arm2.Arm2Model`); the maxima over t
 are taken on a grid of the control period over ``[0, transient + common period]``, which covers
-every value the periodic reference takes (:attr:`~firmware_py.plan.reference.ArmReference.horizon_s`).
+every value the periodic reference takes (:attr:`~canrig.firmware_py.plan.reference.ArmReference.horizon_s`).
 If the joint frequencies are not commensurate, the per-joint maxima are combined instead
 (``||v||_M <= sqrt(sum_j max |v_j|^2)``): still a bound, more conservative (mode ``"per-joint"``).
 """
@@ -64,8 +64,9 @@ class BoundTerms:
         return None if self.feedback_nm is None else self.model_nm + self.feedback_nm
 
 
-def torque_bounds(model: Any, reference: Any, feedback_bound_nm: tuple[float, ...] | None, mode: str,
-                  step_s: float = 1e-3) -> tuple[BoundTerms, ...]:
+def torque_bounds(
+    model: Any, reference: Any, feedback_bound_nm: tuple[float, ...] | None, mode: str, step_s: float = 1e-3
+) -> tuple[BoundTerms, ...]:
     """Eq. 4 for every joint.
 
     :param model: the controller's model (``max_mass_row_norm``, ``max_coriolis_row_norm``,
@@ -92,7 +93,7 @@ def torque_bounds(model: Any, reference: Any, feedback_bound_nm: tuple[float, ..
     vj_max = [0.0] * n
     aj_max = [0.0] * n
     best = [(-1.0, 0.0, 0.0, 0.0, 0.0)] * n  # (value, inertia, coriolis, friction, t)
-    steps = int(math.ceil(horizon / step_s))
+    steps = math.ceil(horizon / step_s)
     for k in range(steps + 1):
         t = k * step_s
         _qd, v, a = reference(t)
@@ -118,6 +119,7 @@ def torque_bounds(model: Any, reference: Any, feedback_bound_nm: tuple[float, ..
             _v, inertia, coriolis, friction, at = best[i]
             out.append(BoundTerms(i + 1, mode, inertia, coriolis, g_max[i], friction, fb, at))
         else:
-            out.append(BoundTerms(i + 1, mode, m_row[i] * a_max, c_max[i] * v_max, g_max[i],
-                                  fv[i] * vj_max[i], fb, None))
+            out.append(
+                BoundTerms(i + 1, mode, m_row[i] * a_max, c_max[i] * v_max, g_max[i], fv[i] * vj_max[i], fb, None)
+            )
     return tuple(out)

@@ -40,8 +40,14 @@ class Arm2Model:
 
     n = 2
 
-    def __init__(self, base_inertia_kg_m2: float, coupling_inertia_kg_m2: float, distal_inertia_kg_m2: float,
-                 gravity_nm: Sequence[float], viscous_nm_s_per_rad: Sequence[float]) -> None:
+    def __init__(
+        self,
+        base_inertia_kg_m2: float,
+        coupling_inertia_kg_m2: float,
+        distal_inertia_kg_m2: float,
+        gravity_nm: Sequence[float],
+        viscous_nm_s_per_rad: Sequence[float],
+    ) -> None:
         self.a, self.b, self.c = base_inertia_kg_m2, coupling_inertia_kg_m2, distal_inertia_kg_m2
         self.g1, self.g2 = float(gravity_nm[0]), float(gravity_nm[1])
         self.fv = (float(viscous_nm_s_per_rad[0]), float(viscous_nm_s_per_rad[1]))
@@ -53,8 +59,9 @@ class Arm2Model:
         m12 = self.c + cb
         return ((self.a + 2.0 * cb, m12), (m12, self.c))
 
-    def coriolis_matrix(self, q: Sequence[float],
-                        v: Sequence[float]) -> tuple[tuple[float, float], tuple[float, float]]:
+    def coriolis_matrix(
+        self, q: Sequence[float], v: Sequence[float]
+    ) -> tuple[tuple[float, float], tuple[float, float]]:
         """``C(q, v)`` (Nm s/rad); linear in v (property P3)."""
         bs = self.b * math.sin(q[1])
         return ((-bs * v[1], -bs * (v[0] + v[1])), (bs * v[0], 0.0))
@@ -64,8 +71,9 @@ class Arm2Model:
         s12 = self.g2 * math.sin(q[0] + q[1])
         return (self.g1 * math.sin(q[0]) + s12, s12)
 
-    def feedforward(self, q: Sequence[float], qd: Sequence[float], qd_dot: Sequence[float],
-                    qd_ddot: Sequence[float]) -> tuple[float, float]:
+    def feedforward(
+        self, q: Sequence[float], qd: Sequence[float], qd_dot: Sequence[float], qd_ddot: Sequence[float]
+    ) -> tuple[float, float]:
         """``M(q) qd'' + C(q, qd') qd' + G(q) + Fv qd'`` (Nm): the model part of eqs. 20-22.
 
         *qd* is not used by this model (the desired position enters only through the feedback
@@ -76,8 +84,10 @@ class Arm2Model:
         g1, g2 = self.gravity(q)
         v1, v2 = qd_dot[0], qd_dot[1]
         a1, a2 = qd_ddot[0], qd_ddot[1]
-        return (m11 * a1 + m12 * a2 + c11 * v1 + c12 * v2 + g1 + self.fv[0] * v1,
-                m12 * a1 + m22 * a2 + c21 * v1 + g2 + self.fv[1] * v2)
+        return (
+            m11 * a1 + m12 * a2 + c11 * v1 + c12 * v2 + g1 + self.fv[0] * v1,
+            m12 * a1 + m22 * a2 + c21 * v1 + g2 + self.fv[1] * v2,
+        )
 
     # -- maxima over q (eq. 4 of Liu 2009) -------------------------------------------------
     def max_mass_row_norm(self, i: int) -> float:

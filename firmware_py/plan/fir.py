@@ -16,7 +16,7 @@ response ``W(phi)`` (``phi = omega T``) that is 1 up to ``phi_B`` and 0 beyond `
 coefficients of eq. 18 sum to 1.0607 for the paper's N = 8, Tp = 1 s, omega_B = 2, omega_C = 8.5
 rad/s. With ``normalise = true`` (default) they are divided by their sum; after that
 ``|W| < 5 %`` from about 8.8 to 41.4 rad/s (the paper's "9-42 rad/s"). The shaped motion ends at
-``2 t1 + Tp = 1.6 s``. The planner is an :class:`~firmware_py.plan.shaper.ImpulseShaper` with
+``2 t1 + Tp = 1.6 s``. The planner is an :class:`~canrig.firmware_py.plan.shaper.ImpulseShaper` with
 impulses ``(c_n, n T)``, the same implementation as the ZVDD shaper.
 """
 
@@ -26,10 +26,10 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from dbc.configfile import require
-from firmware_py.plan.shaper import Impulses, ImpulseShaper
+from canrig.firmware_py.plan.shaper import Impulses, ImpulseShaper
+from canrig.runtime.configfile import require
 
-__all__ = ["FirParams", "fir_coefficients", "fir_impulses", "amplitude_response", "FirPlanner"]
+__all__ = ["FirParams", "FirPlanner", "amplitude_response", "fir_coefficients", "fir_impulses"]
 
 
 @dataclass(frozen=True)
@@ -51,8 +51,12 @@ class FirParams:
         require(self.n >= 2 and self.n % 2 == 0, "n", self.n, "must be an even integer >= 2 (even symmetry, eq. 14)")
         require(self.tp_s > 0, "tp_s", self.tp_s, "must be > 0")
         require(self.omega_b_rad_s >= 0, "omega_b_rad_s", self.omega_b_rad_s, "must be >= 0")
-        require(self.omega_c_rad_s > self.omega_b_rad_s, "omega_c_rad_s", self.omega_c_rad_s,
-                f"must be > omega_b_rad_s = {self.omega_b_rad_s}")
+        require(
+            self.omega_c_rad_s > self.omega_b_rad_s,
+            "omega_c_rad_s",
+            self.omega_c_rad_s,
+            f"must be > omega_b_rad_s = {self.omega_b_rad_s}",
+        )
 
     @property
     def spacing_s(self) -> float:
@@ -99,8 +103,13 @@ class FirPlanner(ImpulseShaper):
     :param base_duration_s: when the base trajectory comes to rest (s).
     """
 
-    def __init__(self, base: Callable[[float], tuple[float, float, float]],
-                 coeffs: tuple[float, ...], spacing_s: float, base_duration_s: float) -> None:
+    def __init__(
+        self,
+        base: Callable[[float], tuple[float, float, float]],
+        coeffs: tuple[float, ...],
+        spacing_s: float,
+        base_duration_s: float,
+    ) -> None:
         super().__init__(base, [(c, n * spacing_s) for n, c in enumerate(coeffs)], base_duration_s)
         self.coeffs = tuple(coeffs)
         self.spacing_s = spacing_s

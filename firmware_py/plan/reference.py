@@ -24,9 +24,9 @@ from dataclasses import dataclass
 from fractions import Fraction
 from functools import reduce
 
-from dbc.configfile import require
+from canrig.runtime.configfile import require
 
-__all__ = ["ArmReferenceParams", "ArmReference"]
+__all__ = ["ArmReference", "ArmReferenceParams"]
 
 _N = 2  # joints of paper B's arm
 
@@ -65,16 +65,18 @@ class ArmReference:
         d = math.pi / 180.0
         self.params = p
         self.n = len(p.step_deg)
-        self._joints = tuple((p.step_deg[i] * d, p.sine_deg[i] * d, p.omega_rad_s[i], p.rate_per_s3[i],
-                              p.offset_deg[i] * d) for i in range(self.n))
+        self._joints = tuple(
+            (p.step_deg[i] * d, p.sine_deg[i] * d, p.omega_rad_s[i], p.rate_per_s3[i], p.offset_deg[i] * d)
+            for i in range(self.n)
+        )
 
     def __call__(self, t: float) -> tuple[list[float], list[float], list[float]]:
         """``(qd, qd', qd'')`` at time *t* (s), one entry per joint."""
         t = max(t, 0.0)
         pos, vel, acc = [], [], []
         for step, amp, w, a, off in self._joints:
-            e = math.exp(-a * t ** 3)
-            s, s1, s2 = 1.0 - e, 3.0 * a * t * t * e, (6.0 * a * t - 9.0 * a * a * t ** 4) * e
+            e = math.exp(-a * t**3)
+            s, s1, s2 = 1.0 - e, 3.0 * a * t * t * e, (6.0 * a * t - 9.0 * a * a * t**4) * e
             sn, cs = math.sin(w * t), math.cos(w * t)
             pos.append(step * s + amp * s * sn + off)
             vel.append(step * s1 + amp * (s1 * sn + s * w * cs))
@@ -84,7 +86,7 @@ class ArmReference:
     @property
     def transient_s(self) -> float:
         """Time after which every start-up envelope is 1 within 1e-12 (s)."""
-        return max((math.log(1e12) / j[3]) ** (1.0 / 3.0) for j in self._joints)
+        return float(max((math.log(1e12) / j[3]) ** (1.0 / 3.0) for j in self._joints))
 
     @property
     def common_period_s(self) -> float | None:

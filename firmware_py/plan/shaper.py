@@ -3,7 +3,7 @@
     theta_d(t) = sum_i A_i g(t - t_i)                          (eq. 6 of Yin et al. 2018)
 
 Both shapers of paper A are such a train: the FIR digital filter (N + 1 impulses spaced T apart,
-:mod:`firmware_py.plan.fir`) and the ZVDD input shaper (4 impulses, :mod:`firmware_py.plan.zvdd`).
+:mod:`canrig.firmware_py.plan.fir`) and the ZVDD input shaper (4 impulses, :mod:`canrig.firmware_py.plan.zvdd`).
 The bare base trajectory is the one-impulse train ``((1, 0),)``. The residual vibration an
 undamped mode of frequency ``omega`` keeps after the shaped motion, relative to the unshaped
 one, is
@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
-__all__ = ["Impulses", "ImpulseShaper", "residual_ratio", "ConstantReference"]
+__all__ = ["ConstantReference", "ImpulseShaper", "Impulses", "residual_ratio"]
 
 #: An impulse train: ``((A_0, t_0), (A_1, t_1), ...)`` with amplitudes (1) and times (s).
 Impulses = tuple[tuple[float, float], ...]
@@ -70,6 +70,11 @@ class ImpulseShaper:
         return self._sum(t)
 
     def _sum(self, t: float) -> tuple[float, float, float]:
+        shifted: Callable[[Sequence[float], Sequence[float], float], tuple[float, float, float]] | None = getattr(
+            self.base, "shifted_sum", None
+        )
+        if shifted is not None:  # the base writes the sum out itself (same arithmetic, one call)
+            return shifted(self._amps, self._delays, t)
         pos = vel = acc = 0.0
         base = self.base
         for c, d in zip(self._amps, self._delays):

@@ -8,11 +8,12 @@ and acceleration are exact.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
-from dbc.configfile import require
+from canrig.runtime.configfile import require
 
-__all__ = ["BaseTrajectoryParams", "BangBangTrajectory"]
+__all__ = ["BangBangTrajectory", "BaseTrajectoryParams"]
 
 
 @dataclass(frozen=True)
@@ -54,3 +55,31 @@ class BangBangTrajectory:
             r = 2.0 * t1 - t
             return self.target - 0.5 * a * r * r, a * r, -a
         return self.target, 0.0, 0.0
+
+    def shifted_sum(self, amps: Sequence[float], delays: Sequence[float], t: float) -> tuple[float, float, float]:
+        """``sum_i amps_i * g(t - delays_i)`` for position, velocity and acceleration: the impulse
+        shaper's sum (eq. 6 of Yin 2018) with :meth:`__call__` written out, the same arithmetic in
+        the same order (one call per tick instead of one per impulse)."""
+        t1, a, start, target = self.t1, self.accel, self.start, self.target
+        two_t1 = 2.0 * t1
+        pos = vel = acc = 0.0
+        for c, d in zip(amps, delays):
+            s = t - d
+            if s <= 0.0:
+                pos += c * start
+                vel += c * 0.0
+                acc += c * 0.0
+            elif s <= t1:
+                pos += c * (start + 0.5 * a * s * s)
+                vel += c * (a * s)
+                acc += c * a
+            elif s < two_t1:
+                r = two_t1 - s
+                pos += c * (target - 0.5 * a * r * r)
+                vel += c * (a * r)
+                acc += c * -a
+            else:
+                pos += c * target
+                vel += c * 0.0
+                acc += c * 0.0
+        return pos, vel, acc

@@ -5,7 +5,7 @@ The zero-vibration-and-double-derivative shaper for an undamped mode of frequenc
 
     A = (1/8, 3/8, 3/8, 1/8)   at   t = (0, T/2, T, 3T/2),     T = 2 pi / omega
 
-so its residual ratio (:func:`~firmware_py.plan.shaper.residual_ratio`) at a frequency ``w`` is
+so its residual ratio (:func:`~canrig.firmware_py.plan.shaper.residual_ratio`) at a frequency ``w`` is
 ``V(w) = |cos(pi w / (2 omega))|^3``: zero at the design frequency, with zero first and second
 derivatives there, which is what buys its robustness. With the paper's ``omega = 11.5 rad/s``
 the times are 0, 0.273, 0.546 and 0.819 s, as in Table 1.
@@ -15,7 +15,7 @@ That train still cancels the mode at 11.5 rad/s (its last three impulses, 5/16, 
 spaced T/2 apart, sum to zero there), but it is not a ZVDD shaper: its first impulse is empty (a
 pure delay of 0.273 s), the amplitudes belong to no ZVD/ZVDD shaper of any damping (a damped ZVD
 needs 1 : 2K : K^2, these are 1 : 1.6 : 0.6), and its residual grows linearly off the design
-frequency (V = 0.046 at +/-10 %, against 0.0038 for the textbook ZVDD). SPEC 3.1 treats it as a
+frequency (V = 0.046 at +/-10 %, against 0.0038 for the textbook ZVDD). :ref:`design-misprints` treats it as a
 misprint; we implement the textbook shaper above.
 """
 
@@ -24,10 +24,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from dbc.configfile import require
-from firmware_py.plan.shaper import Impulses
+from canrig.firmware_py.plan.shaper import Impulses
+from canrig.runtime.configfile import require
 
-__all__ = ["ZvddParams", "zvdd_impulses", "TABLE1_AS_PRINTED"]
+__all__ = ["TABLE1_AS_PRINTED", "ZvddParams", "zvdd_impulses"]
 
 #: Paper A's Table 1 as printed (amplitude, time s): a misprint, kept for the docs and tests.
 TABLE1_AS_PRINTED: Impulses = ((0.0, 0.0), (0.3125, 0.273), (0.5, 0.546), (0.1875, 0.819))

@@ -1,4 +1,4 @@
-"""Two-link arm (paper B, section 6 of Liu et al. 2009; SPEC section 1.2).
+"""Two-link arm (paper B, section 6 of Liu et al. 2009; :ref:`design-arm-plant`).
 
     M(q) q'' + C(q, q') q' + G(q) + Fv q' = tau                                (eq. 1)
 
@@ -24,8 +24,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
-from dbc.configfile import require
-from rig_sim.encoders import AbsoluteEncoder
+from canrig.rig_sim.encoders import AbsoluteEncoder
+from canrig.runtime.configfile import require
 
 __all__ = ["Arm2Params", "Arm2Plant"]
 
@@ -36,8 +36,13 @@ class Arm2Params:
 
     #: Fields scaled by ``rig.param_spread`` (model uncertainty).
     UNCERTAIN: ClassVar[tuple[str, ...]] = (
-        "base_inertia_kg_m2", "coupling_inertia_kg_m2", "distal_inertia_kg_m2", "gravity_1_nm", "gravity_2_nm",
-        "viscous_1_nm_s_per_rad", "viscous_2_nm_s_per_rad",
+        "base_inertia_kg_m2",
+        "coupling_inertia_kg_m2",
+        "distal_inertia_kg_m2",
+        "gravity_1_nm",
+        "gravity_2_nm",
+        "viscous_1_nm_s_per_rad",
+        "viscous_2_nm_s_per_rad",
     )
 
     #: a: M11 = a + 2 b cos q2 (kg m^2).
@@ -65,17 +70,30 @@ class Arm2Params:
         for key in ("base_inertia_kg_m2", "distal_inertia_kg_m2", "peak_torque_1_nm", "peak_torque_2_nm"):
             v = getattr(self, key)
             require(v > 0, key, v, "must be > 0")
-        for key in ("coupling_inertia_kg_m2", "gravity_1_nm", "gravity_2_nm", "viscous_1_nm_s_per_rad",
-                    "viscous_2_nm_s_per_rad"):
+        for key in (
+            "coupling_inertia_kg_m2",
+            "gravity_1_nm",
+            "gravity_2_nm",
+            "viscous_1_nm_s_per_rad",
+            "viscous_2_nm_s_per_rad",
+        ):
             v = getattr(self, key)
             require(v >= 0, key, v, "must be >= 0")
         a, b, c = self.base_inertia_kg_m2, self.coupling_inertia_kg_m2, self.distal_inertia_kg_m2
         # det M = (a + 2 b cos)c - (c + b cos)^2 must stay > 0 for cos = +/-1
         worst = min((a + 2 * b * s) * c - (c + b * s) ** 2 for s in (-1.0, 1.0))
-        require(worst > 0, "base_inertia_kg_m2", a,
-                f"M(q) must be positive definite for every q2 (min det = {worst:.4g} with b = {b}, c = {c})")
-        require(0 < self.counts_per_rev <= 1 << 24, "counts_per_rev", self.counts_per_rev,
-                "must be in (0, 16777216] (24-bit position in JOINT_POSITION_n)")
+        require(
+            worst > 0,
+            "base_inertia_kg_m2",
+            a,
+            f"M(q) must be positive definite for every q2 (min det = {worst:.4g} with b = {b}, c = {c})",
+        )
+        require(
+            0 < self.counts_per_rev <= 1 << 24,
+            "counts_per_rev",
+            self.counts_per_rev,
+            "must be in (0, 16777216] (24-bit position in JOINT_POSITION_n)",
+        )
 
 
 class Arm2Plant:
@@ -97,7 +115,7 @@ class Arm2Plant:
         self.peak_torque_nm: tuple[float, ...] = (p.peak_torque_1_nm, p.peak_torque_2_nm)
 
     def initial_state(self) -> list[float]:
-        """At rest at q = 0 (SPEC section 6)."""
+        """At rest at q = 0 (:ref:`timing-startup`)."""
         return [0.0, 0.0, 0.0, 0.0]
 
     def mass_matrix(self, q2: float) -> tuple[float, float, float]:
@@ -141,7 +159,7 @@ class Arm2Plant:
 
     def advance(self, x: Sequence[float], u: Sequence[float], dt: float, substeps: int) -> list[float]:
         """RK4 over *dt* in *substeps* steps with *u* held: the same arithmetic as
-        :func:`rig_sim.integrate.integrate` on :meth:`rhs`, on scalars (several times faster)."""
+        :func:`canrig.rig_sim.integrate.integrate` on :meth:`rhs`, on scalars (several times faster)."""
         a, b, c, g1, g2, f1, f2 = self._a, self._b, self._c, self._g1, self._g2, self._f1, self._f2
         sin, cos = math.sin, math.cos
         u1, u2 = u[0], u[1]
@@ -167,8 +185,10 @@ class Arm2Plant:
             a3, b3 = acc(r1, r2, y1, y2)
             s1, s2, z1, z2 = q1 + h * y1, q2 + h * y2, v1 + h * a3, v2 + h * b3
             a4, b4 = acc(s1, s2, z1, z2)
-            q1, q2, v1, v2 = (q1 + h6 * (v1 + 2.0 * w1 + 2.0 * y1 + z1),
-                              q2 + h6 * (v2 + 2.0 * w2 + 2.0 * y2 + z2),
-                              v1 + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
-                              v2 + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4))
+            q1, q2, v1, v2 = (
+                q1 + h6 * (v1 + 2.0 * w1 + 2.0 * y1 + z1),
+                q2 + h6 * (v2 + 2.0 * w2 + 2.0 * y2 + z2),
+                v1 + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+                v2 + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+            )
         return [q1, q2, v1, v2]

@@ -1,4 +1,4 @@
-"""Series elastic actuator (paper A, eqs. 1-3 of Yin et al. 2018; SPEC section 1.1).
+"""Series elastic actuator (paper A, eqs. 1-3 of Yin et al. 2018; :ref:`design-sea-plant`).
 
     link:   M q'' + C q' + G sin(q) = K (theta - q)                          (eq. 1, 3)
     motor:  J theta'' + tau_fm(theta') + K (theta - q) = tau_m                (eq. 2, 3)
@@ -15,20 +15,25 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
-from dbc.configfile import require
-from rig_sim.encoders import AbsoluteEncoder, IncrementalEncoder
+from canrig.rig_sim.encoders import AbsoluteEncoder, IncrementalEncoder
+from canrig.runtime.configfile import require
 
 __all__ = ["SeaParams", "SeaPlant"]
 
 
 @dataclass(frozen=True)
 class SeaParams:
-    """Physical parameters of the SEA rig (defaults: SPEC section 1.1)."""
+    """Physical parameters of the SEA rig (defaults: :ref:`design-sea-plant`)."""
 
     #: Fields scaled by ``rig.param_spread`` (model uncertainty).
     UNCERTAIN: ClassVar[tuple[str, ...]] = (
-        "link_inertia_kg_m2", "link_damping_nm_s_per_rad", "gravity_nm", "stiffness_nm_per_rad",
-        "motor_inertia_kg_m2", "viscous_friction_nm_s_per_rad", "coulomb_friction_nm",
+        "link_inertia_kg_m2",
+        "link_damping_nm_s_per_rad",
+        "gravity_nm",
+        "stiffness_nm_per_rad",
+        "motor_inertia_kg_m2",
+        "viscous_friction_nm_s_per_rad",
+        "coulomb_friction_nm",
     )
 
     #: M, link inertia (kg m^2). Ours: gives 11.5 rad/s at q = 0.6 rad.
@@ -56,13 +61,18 @@ class SeaParams:
 
     def __post_init__(self) -> None:
         for key in (
-            "link_inertia_kg_m2", "stiffness_nm_per_rad", "motor_inertia_kg_m2",
-            "coulomb_smoothing_rad_per_s", "peak_torque_nm",
+            "link_inertia_kg_m2",
+            "stiffness_nm_per_rad",
+            "motor_inertia_kg_m2",
+            "coulomb_smoothing_rad_per_s",
+            "peak_torque_nm",
         ):
             v = getattr(self, key)
             require(v > 0, key, v, "must be > 0")
         for key in (
-            "link_damping_nm_s_per_rad", "gravity_nm", "viscous_friction_nm_s_per_rad",
+            "link_damping_nm_s_per_rad",
+            "gravity_nm",
+            "viscous_friction_nm_s_per_rad",
             "coulomb_friction_nm",
         ):
             v = getattr(self, key)
@@ -70,8 +80,12 @@ class SeaParams:
         for key in ("motor_counts_per_rev", "link_counts_per_rev"):
             v = getattr(self, key)
             require(v > 0, key, v, "must be > 0")
-        require(self.link_counts_per_rev <= 65536, "link_counts_per_rev", self.link_counts_per_rev,
-                "must be <= 65536 (16-bit load_position in ENCODERS_1)")
+        require(
+            self.link_counts_per_rev <= 65536,
+            "link_counts_per_rev",
+            self.link_counts_per_rev,
+            "must be <= 65536 (16-bit load_position in ENCODERS_1)",
+        )
 
 
 class SeaPlant:
@@ -80,7 +94,7 @@ class SeaPlant:
     name = "sea"
     #: Drive nodes this plant uses, one torque input each.
     node_ids: tuple[int, ...] = (1,)
-    #: Feedback frame role each node sends (see :func:`dbc.canopen.names_for_node`).
+    #: Feedback frame role each node sends (see :func:`canrig.dbc.canopen.names_for_node`).
     feedback_role = "encoders"
     #: Largest RK4 step by default (s): the smoothed Coulomb term is stiff (h <= 0.16 ms); 0.1 ms
     #: (10 sub-steps at 1 kHz) reproduces a 40-sub-step reference count for count, 7 or fewer
@@ -90,15 +104,22 @@ class SeaPlant:
     def __init__(self, params: SeaParams | None = None) -> None:
         self.params = p = params or SeaParams()
         self._m, self._c, self._g, self._k = (
-            p.link_inertia_kg_m2, p.link_damping_nm_s_per_rad, p.gravity_nm, p.stiffness_nm_per_rad)
+            p.link_inertia_kg_m2,
+            p.link_damping_nm_s_per_rad,
+            p.gravity_nm,
+            p.stiffness_nm_per_rad,
+        )
         self._j, self._b, self._fc, self._eps = (
-            p.motor_inertia_kg_m2, p.viscous_friction_nm_s_per_rad, p.coulomb_friction_nm,
-            p.coulomb_smoothing_rad_per_s)
+            p.motor_inertia_kg_m2,
+            p.viscous_friction_nm_s_per_rad,
+            p.coulomb_friction_nm,
+            p.coulomb_smoothing_rad_per_s,
+        )
         self.encoders = ((IncrementalEncoder(p.motor_counts_per_rev), AbsoluteEncoder(p.link_counts_per_rev)),)
         self.peak_torque_nm: tuple[float, ...] = (p.peak_torque_nm,)
 
     def initial_state(self) -> list[float]:
-        """At rest, hanging: q = q' = theta = theta' = 0 (SPEC section 6)."""
+        """At rest, hanging: q = q' = theta = theta' = 0 (:ref:`timing-startup`)."""
         return [0.0, 0.0, 0.0, 0.0]
 
     def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
@@ -117,8 +138,12 @@ class SeaPlant:
     def energy(self, x: Sequence[float]) -> float:
         """Kinetic + spring + gravity energy (J); constant when C = b = Fc = 0 and tau_m = 0."""
         q, qd, th, thd = x[0], x[1], x[2], x[3]
-        return (0.5 * self._m * qd * qd + 0.5 * self._j * thd * thd
-                + 0.5 * self._k * (th - q) ** 2 + self._g * (1.0 - math.cos(q)))
+        return (
+            0.5 * self._m * qd * qd
+            + 0.5 * self._j * thd * thd
+            + 0.5 * self._k * (th - q) ** 2
+            + self._g * (1.0 - math.cos(q))
+        )
 
     def link_frequency_rad_s(self, q: float) -> float:
         """Linearised link natural frequency sqrt((K + G cos q) / M) with the motor held."""
@@ -126,31 +151,41 @@ class SeaPlant:
 
     def advance(self, x: Sequence[float], u: Sequence[float], dt: float, substeps: int) -> list[float]:
         """RK4 over *dt* in *substeps* steps with *u* held: the same arithmetic as
-        :func:`rig_sim.integrate.integrate` on :meth:`rhs`, unrolled on scalars (3-4x faster)."""
+        :func:`canrig.rig_sim.integrate.integrate` on :meth:`rhs`, unrolled on scalars (3-4x faster)."""
         m, c, g, k, j, b, fc, eps = self._m, self._c, self._g, self._k, self._j, self._b, self._fc, self._eps
         sin, tanh = math.sin, math.tanh
         tau = u[0]
         h = dt / substeps
         hh, h6 = 0.5 * h, h / 6.0
         q, qd, th, thd = x[0], x[1], x[2], x[3]
-        for _ in range(substeps):
+        for _ in range(substeps):  # one assignment per name: no tuple is built in the loop
             s = k * (th - q)
             a1 = (s - c * qd - g * sin(q)) / m
             b1 = (tau - (b * thd + fc * tanh(thd / eps)) - s) / j
-            q2, qd2, th2, thd2 = q + hh * qd, qd + hh * a1, th + hh * thd, thd + hh * b1
+            q2 = q + hh * qd
+            qd2 = qd + hh * a1
+            th2 = th + hh * thd
+            thd2 = thd + hh * b1
             s = k * (th2 - q2)
             a2 = (s - c * qd2 - g * sin(q2)) / m
             b2 = (tau - (b * thd2 + fc * tanh(thd2 / eps)) - s) / j
-            q3, qd3, th3, thd3 = q + hh * qd2, qd + hh * a2, th + hh * thd2, thd + hh * b2
+            q3 = q + hh * qd2
+            qd3 = qd + hh * a2
+            th3 = th + hh * thd2
+            thd3 = thd + hh * b2
             s = k * (th3 - q3)
             a3 = (s - c * qd3 - g * sin(q3)) / m
             b3 = (tau - (b * thd3 + fc * tanh(thd3 / eps)) - s) / j
-            q4, qd4, th4, thd4 = q + h * qd3, qd + h * a3, th + h * thd3, thd + h * b3
+            q4 = q + h * qd3
+            qd4 = qd + h * a3
+            th4 = th + h * thd3
+            thd4 = thd + h * b3
             s = k * (th4 - q4)
             a4 = (s - c * qd4 - g * sin(q4)) / m
             b4 = (tau - (b * thd4 + fc * tanh(thd4 / eps)) - s) / j
-            q, qd, th, thd = (q + h6 * (qd + 2.0 * qd2 + 2.0 * qd3 + qd4),
-                              qd + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
-                              th + h6 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4),
-                              thd + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4))
+            # q before qd and th before thd: each update reads the old velocity
+            q = q + h6 * (qd + 2.0 * qd2 + 2.0 * qd3 + qd4)
+            qd = qd + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            th = th + h6 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
+            thd = thd + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
         return [q, qd, th, thd]

@@ -1,9 +1,9 @@
 """``canrig bench``: measurements of the codec, the bus and (later) the closed loop.
 
 Each section is a module with ``measure``, ``to_json`` and ``table``; :func:`run_bench` runs them
-in order and merges their JSON: (d) :mod:`tools.bench.codec` (cantools against canrig's codec, per
-message), (a)-(c) :mod:`tools.bench.closedloop` (raw bus, lockstep closed loop with its breakdown,
-firmware step per law) and (e) :mod:`tools.bench.load` (worst-case bus load per plant).
+in order and merges their JSON: (d) :mod:`canrig.tools.bench.codec` (cantools against canrig's codec, per
+message), (a)-(c) :mod:`canrig.tools.bench.closedloop` (raw bus, lockstep closed loop with its breakdown,
+firmware step per law) and (e) :mod:`canrig.tools.bench.load` (worst-case bus load per plant).
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from typing import Any
 
 import cantools
 
-from tools.bench import ablation, closedloop, codec, load
-from tools.bench.timing import FULL, QUICK
+from canrig.tools.bench import ablation, closedloop, codec, load, sweepscale
+from canrig.tools.bench.timing import FULL, QUICK
 
 __all__ = ["BenchResult", "run_bench"]
 
@@ -35,31 +35,45 @@ class BenchResult:
         return "\n\n".join(self.tables)
 
 
-def run_bench(quick: bool = False, note: Callable[[str], None] | None = None) -> BenchResult:
-    """Run every section.
+def run_bench(quick: bool = False, note: Callable[[str], None] | None = None, sweep: bool = False) -> BenchResult:
+    """Run every section (with *sweep*: the sweep's scaling only, :mod:`canrig.tools.bench.sweepscale`).
 
-    :param quick: fewer, shorter repeats (:data:`tools.bench.timing.QUICK`).
+    :param quick: fewer, shorter repeats (:data:`canrig.tools.bench.timing.QUICK`).
     :param note: called with a short label as each section starts (progress display).
     """
     plan = QUICK if quick else FULL
     t0 = time.perf_counter()
     result = BenchResult()
     result.data["bench"] = {
-        "quick": quick, "repeat": plan.repeat, "repeat_target_ms": plan.target_ns / 1e6,
-        "python": sys.version.split()[0], "cantools": cantools.__version__,
+        "quick": quick,
+        "repeat": plan.repeat,
+        "repeat_target_ms": plan.target_ns / 1e6,
+        "python": sys.version.split()[0],
+        "cantools": cantools.__version__,
         "machine": f"{platform.machine()} {platform.system()} {platform.release()}",
     }
-    sections = (
+    sections: tuple[tuple[str, Any, Callable[[], Any]], ...] = (
         ("codec: cantools vs canrig, every message", codec, lambda: codec.measure(plan)),
         ("closed loop: raw bus, lockstep, firmware step per law", closedloop, lambda: closedloop.measure(quick)),
         ("what each optimisation buys", ablation, lambda: ablation.measure(quick)),
         ("bus load", load, load.measure),
     )
+    if sweep:
+        sections = (
+            (
+                "sweep scaling: 1 and 2 local workers, 2-worker Dask LocalCluster",
+                sweepscale,
+                lambda: sweepscale.measure(quick),
+            ),
+        )
     for label, section, measure in sections:
         if note:
             note(label)
         measured = measure()
         result.data.update(section.to_json(measured))
         result.tables.append(section.table(measured))
+    result.data["bench"]["digest_ok"] = all(v["ok"] for v in result.data.get("digest_check", {}).values()) and all(
+        v.get("identical_rows", True) for v in result.data.get("sweep_scaling", {}).get("contenders", {}).values()
+    )
     result.data["bench"]["elapsed_s"] = round(time.perf_counter() - t0, 2)
     return result

@@ -2,47 +2,59 @@
 
 - (a) ``raw_bus``: exactly one tick's cyclic frames of a plant (from the DBC schedule: SYNC, the
   feedback frames, the commands) sent and received over two python-can ``virtual`` connections,
-  prebuilt: no codec, no physics. Ticks per second.
-- (b) ``lockstep``: the real thing, :class:`firmware_py.loop.LockstepLoop` against the in-process
-  rig with the trace recorder writing a candump file, for ``sea``/``rise-fir`` and ``arm2``/``atan``.
-  Ticks per second, and a per-tick breakdown into bus (= (a)), codec (encode and decode of that
-  tick's frames), firmware step, physics and the rest (loop, rig node, trace, counters).
+  prebuilt: no codec, no physics. Ticks per second. The same over canrig's ``direct`` bus, for
+  reference.
+- (b) ``lockstep``: the real thing, :class:`canrig.firmware_py.loop.LockstepLoop` against the in-process
+  rig with the trace recorder writing a candump file and the samples streaming to disk, for
+  ``sea``/``rise-fir`` and ``arm2``/``atan``, on the ``direct`` bus (the default) and on python-can's
+  ``virtual`` bus; the ratio to (a) on ``virtual`` is the target. Per-tick breakdown into bus (=
+  (a)), codec (encode and decode of that tick's frames), firmware step, physics and the rest (loop,
+  rig node, trace, counters); the recorder's own cost is the same run without the recorder. The
+  runs on the two buses must give the same ``trace_digest`` (the digest check).
 - (c) ``firmware``: the firmware step (estimate -> plan -> law -> limit, ``App.tick``) of every
   law on a recorded feedback sequence. Microseconds per tick.
 
-Each figure is the best of several repeats (the least disturbed on a shared machine).
+Each figure is the best of several repeats, contenders taken round-robin (the least disturbed
+on a shared machine), on two clocks: wall time (``time.perf_counter``, ticks per second) and the
+thread's CPU time (``time.thread_time``: what the loop itself cost, without the time other
+processes held the core). Ratios are given on both.
 """
 
 from __future__ import annotations
 
 import tempfile
 import time
-import uuid
 from pathlib import Path
 from typing import Any
 
 import can
 
-from dbc.canopen import NMT, Controlword
-from dbc.codec import get_codec
-from dbc.e2e import sync_counter
-from dbc.schedule import cyclic_schedule
-from firmware_py.apps import APPS, laws_for
-from firmware_py.config import build_app
-from firmware_py.decode import FeedbackFrames
-from firmware_py.encode import CommandFrames
-from firmware_py.loop import LockstepLoop
-from rig_sim.integrate import integrate
-from rig_sim.node import RigNode
-from rig_sim.service import RigService
-from tools.bench.report import grid
-from tools.recorder import TraceRecorder
-from tools.runconfig import resolve
+from canrig.dbc.canopen import NMT, Controlword
+from canrig.dbc.codec import get_codec
+from canrig.dbc.e2e import sync_counter
+from canrig.dbc.schedule import cyclic_schedule
+from canrig.firmware_py.apps import APPS, laws_for
+from canrig.firmware_py.config import build_app
+from canrig.firmware_py.decode import FeedbackFrames
+from canrig.firmware_py.encode import CommandFrames
+from canrig.firmware_py.loop import LockstepLoop
+from canrig.rig_sim.integrate import integrate
+from canrig.rig_sim.node import RigNode
+from canrig.rig_sim.service import RigService
+from canrig.tools.bench.report import grid
+from canrig.tools.buses import BusSpec
+from canrig.tools.recorder import TraceRecorder
+from canrig.tools.runconfig import resolve
+from canrig.tools.samples import SampleStream
 
-__all__ = ["PAIRS", "measure", "to_json", "table"]
+__all__ = ["LOCKSTEP", "PAIRS", "RATIO_TARGET", "digest_ok", "measure", "table", "to_json"]
 
 #: The closed loops of (a) and (b): JSON key -> (plant, law).
 PAIRS = {"sea_rise_fir": ("sea", "rise-fir"), "arm2_atan": ("arm2", "atan")}
+
+
+#: The two clocks every figure is taken on.
+CLOCKS = ("wall", "cpu")
 
 
 def _best(fn, repeat: int) -> float:
@@ -52,9 +64,21 @@ def _best(fn, repeat: int) -> float:
     return best
 
 
+def _now() -> tuple[float, float]:
+    return time.perf_counter(), time.thread_time()
+
+
+def _per(t0: tuple[float, float], t1: tuple[float, float], n: int) -> dict[str, float]:
+    return {"wall": (t1[0] - t0[0]) / n, "cpu": (t1[1] - t0[1]) / n}
+
+
+def _min(a: dict[str, float] | None, b: dict[str, float]) -> dict[str, float]:
+    return dict(b) if a is None else {c: min(a[c], b[c]) for c in CLOCKS}
+
+
 def _valid_values(mc: Any) -> tuple:
     """A value inside every signal's range (its minimum, or 0 if that is allowed)."""
-    from dbc import message
+    from canrig.dbc import message
 
     msg = message(mc.name)
     out = []
@@ -66,50 +90,73 @@ def _valid_values(mc: Any) -> tuple:
     return tuple(out)
 
 
-def _raw_bus_tick_s(plant: str, ticks: int) -> float:
-    """Seconds per tick to move one tick's cyclic frames, prebuilt, over the virtual bus."""
+def _raw_bus_tick_s(plant: str, ticks: int, bus: str = "virtual") -> float:
+    """Seconds per tick (wall) to move one tick's cyclic frames, prebuilt, over the virtual bus."""
+    return _raw_bus(plant, ticks, bus)["wall"]
+
+
+def _raw_bus(plant: str, ticks: int, bus: str = "virtual") -> dict[str, float]:
+    """Seconds per tick, per clock, to move one tick's cyclic frames, prebuilt, over *bus*
+    (``virtual``: python-can's; ``direct``: canrig's)."""
     codec = get_codec()
     every = [m for m in cyclic_schedule(plant) if m.every_syncs == 1]
     frames = []
     for m in every:
         mc = codec[m.name]
         values = _valid_values(mc)
-        frames.append((m.sender == "CONTROLLER", m.name == "SYNC",
-                       can.Message(arbitration_id=mc.frame_id, data=mc.encode(values), is_extended_id=False)))
+        frames.append(
+            (
+                m.sender == "CONTROLLER",
+                m.name == "SYNC",
+                can.Message(arbitration_id=mc.frame_id, data=mc.encode(values), is_extended_id=False),
+            )
+        )
     sync = [f for _tx, s, f in frames if s]
     fb = [f for tx, _s, f in frames if not tx]
     cmd = [f for tx, s, f in frames if tx and not s]
-    ch = f"bench-{uuid.uuid4().hex[:8]}"
-    ctrl, rig = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
+    spec = BusSpec.direct() if bus == "direct" else BusSpec.virtual()
+    ctrl, rig = spec.open(), spec.open()
     try:
-        t0 = time.perf_counter()
+        t0 = _now()
         for _ in range(ticks):
-            for m in sync:
-                ctrl.send(m)
+            for frame in sync:
+                ctrl.send(frame)
                 rig.recv(0.0)
-            for m in fb:
-                rig.send(m)
+            for frame in fb:
+                rig.send(frame)
                 ctrl.recv(0.0)
-            for m in cmd:
-                ctrl.send(m)
+            for frame in cmd:
+                ctrl.send(frame)
                 rig.recv(0.0)
-        return (time.perf_counter() - t0) / ticks
+        return _per(t0, _now(), ticks)
     finally:
         ctrl.shutdown()
         rig.shutdown()
 
 
-def _lockstep_tick_s(plant: str, law: str, ticks: int, generic_physics: bool = False) -> float:
+def _lockstep_tick_s(
+    plant: str, law: str, ticks: int, generic_physics: bool = False, bus: str = "direct", trace: bool = True
+) -> float:
     """Seconds per tick of a full lockstep run (start-up and shut-down excluded).
 
     :param generic_physics: integrate with the generic RK4 on ``plant.rhs`` at 10 sub-steps (what
         the rig did before the plants' unrolled RK4 and per-plant step), to measure what they buy.
+    :param bus: ``virtual`` (python-can's) or ``direct`` (canrig's lean in-process bus).
+    :param trace: record the trace (candump file and digest), as every run does.
     """
+    return _lockstep_run(plant, law, ticks, generic_physics, bus, trace)[0]["wall"]
+
+
+def _lockstep_run(
+    plant: str, law: str, ticks: int, generic_physics: bool = False, bus: str = "direct", trace: bool = True
+) -> tuple[dict[str, float], str | None]:
+    """Seconds per tick per clock of a lockstep run, and its ``trace_digest`` (``None`` without
+    a trace)."""
     r = resolve(None, {"plant": plant, "law": law, "duration_s": ticks / 1000.0})
-    ch = f"bench-{uuid.uuid4().hex[:8]}"
-    ctrl, rig_bus = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
+    spec = BusSpec.direct() if bus == "direct" else BusSpec.virtual()
+    ctrl, rig_bus = spec.open(), spec.open()
     with tempfile.TemporaryDirectory() as tmp:
-        rec = TraceRecorder(Path(tmp) / "trace.log", sim_period_s=r.run.period_s)
+        rec = TraceRecorder(Path(tmp) / "trace.log", sim_period_s=r.run.period_s) if trace else None
         try:
             app = build_app(r.controller)
             node = RigNode(r.rig)
@@ -117,19 +164,29 @@ def _lockstep_tick_s(plant: str, law: str, ticks: int, generic_physics: bool = F
                 node.advance, node.substeps = None, 10
             rig = RigService(rig_bus, node)
             rig.start()
-            marks: dict[int, float] = {}
-            loop = LockstepLoop(ctrl, app, rate_hz=r.run.rate_hz, ticks=r.run.ticks, params=r.controller.controller,
-                                idle=rig.service, sink=rec, progress=lambda k, _n: marks.setdefault(k, time.perf_counter()),
-                                progress_every=max(1, ticks // 10))
+            marks: dict[int, tuple[float, float]] = {}
+            loop = LockstepLoop(
+                ctrl,
+                app,
+                rate_hz=r.run.rate_hz,
+                ticks=r.run.ticks,
+                params=r.controller.controller,
+                idle=rig.service,
+                sink=rec,
+                progress=lambda k, _n: marks.__setitem__(k, _now()),
+                progress_every=max(1, ticks // 10),
+                samples=SampleStream(Path(tmp) / "samples.f64", app.columns),
+            )
             res = loop.run()
         finally:
-            rec.close()
+            if rec is not None:
+                rec.close()
             ctrl.shutdown()
             rig_bus.shutdown()
     if res.faulted or len(marks) < 2:
         raise RuntimeError(f"bench lockstep {plant}/{law} did not run cleanly: {res.faults}")
     ks = sorted(marks)
-    return (marks[ks[-1]] - marks[ks[0]]) / (ks[-1] - ks[0])
+    return _per(marks[ks[0]], marks[ks[-1]], ks[-1] - ks[0]), None if rec is None else rec.trace_digest
 
 
 def _enabled_node(plant: str, law: str) -> tuple[Any, RigNode, CommandFrames, FeedbackFrames, Any]:
@@ -154,8 +211,8 @@ def _feedback_sequence(plant: str, law: str, ticks: int) -> list[dict[int, tuple
         fb = {}
         for m in node.handle(tx.sync(c)):
             x = rx.parse(m)
-            if x is not None and x.kind in ("encoders", "joint_position"):
-                fb[x.node] = x.values
+            if x is not None and x[0] in ("encoders", "joint_position"):
+                fb[x[1]] = x[2]
         seq.append(fb)
         torques, _row = app.tick(k, k / 1000.0, fb)
         for n, tau in zip(app.node_ids, torques):
@@ -188,11 +245,12 @@ def _codec_tick_s(plant: str, repeat: int) -> float:
             for mc, d in payloads:
                 mc.decode(d)
         return (time.perf_counter() - t0) / 2000
+
     return _best(once, repeat)
 
 
 def _physics_tick_s(plant: str, repeat: int) -> float:
-    r, node, *_ = _enabled_node(plant, PAIRS_LAW[plant])
+    _r, node, *_ = _enabled_node(plant, PAIRS_LAW[plant])
     plant_obj, x, n = node.plant, list(node.x), node.substeps
     u = [1.0] * len(plant_obj.node_ids)
     adv = getattr(plant_obj, "advance", None)
@@ -205,61 +263,172 @@ def _physics_tick_s(plant: str, repeat: int) -> float:
             else:
                 integrate(plant_obj.rhs, 0.0, x, u, 0.001, n)
         return (time.perf_counter() - t0) / 500
+
     return _best(once, repeat)
 
 
 PAIRS_LAW = {plant: law for plant, law in PAIRS.values()}
 
 
+#: The lockstep variants of (b), measured round-robin: name -> (bus, trace).
+LOCKSTEP = {"direct": ("direct", True), "direct, no trace": ("direct", False), "virtual": ("virtual", True)}
+#: Targets (issue 14): lockstep on the default bus at most this many times the raw virtual bus.
+RATIO_TARGET = {"sea_rise_fir": 2.0, "arm2_atan": 2.5}
+
+
 def measure(quick: bool = False) -> dict[str, Any]:
-    """Run (a), (b), (c); returns seconds-per-tick figures and the firmware step per law."""
-    repeat = 2 if quick else 5
+    """Run (a), (b), (c); returns seconds-per-tick figures per clock, the digests and the firmware
+    step per law."""
+    repeat = 3 if quick else 7
     ticks = 1000 if quick else 3000
-    out: dict[str, Any] = {"raw_bus": {}, "lockstep": {}, "breakdown": {}, "firmware": {}}
+    out: dict[str, Any] = {"raw_bus": {}, "lockstep": {}, "breakdown": {}, "firmware": {}, "digest": {}}
     seqs: dict[tuple[str, str], list] = {}
     for plant in APPS:
         for law in laws_for(plant):
             seqs[(plant, law)] = _feedback_sequence(plant, law, 600 if quick else 2000)
     for key, (plant, law) in PAIRS.items():
-        raw = _best(lambda: _raw_bus_tick_s(plant, ticks), repeat)
-        lock = _best(lambda: _lockstep_tick_s(plant, law, ticks), max(1, repeat // 2))
-        fw = _best(lambda: _firmware_step_s(plant, law, seqs[(plant, law)]), repeat)
+        raw: dict[str, dict[str, float] | None] = {"virtual": None, "direct": None}
+        lock: dict[str, dict[str, float] | None] = dict.fromkeys(LOCKSTEP)
+        digests: dict[str, set[str]] = {"direct": set(), "virtual": set()}
+        _lockstep_run(plant, law, 200, bus="direct")  # warm-up: imports, codecs, caches
+        for _ in range(repeat):  # round-robin: a burst of load elsewhere hits every contender alike
+            for bus in raw:
+                raw[bus] = _min(raw[bus], _raw_bus(plant, ticks, bus))
+            for name, (bus, trace) in LOCKSTEP.items():
+                per, digest = _lockstep_run(plant, law, ticks, bus=bus, trace=trace)
+                lock[name] = _min(lock[name], per)
+                if digest is not None:
+                    digests[bus].add(digest)
+        fw = _best(lambda plant=plant, law=law: _firmware_step_s(plant, law, seqs[(plant, law)]), repeat)
         codec_s = _codec_tick_s(plant, repeat)
         phys = _physics_tick_s(plant, repeat)
         out["raw_bus"][key] = raw
         out["lockstep"][key] = lock
-        out["breakdown"][key] = {"bus": raw, "codec": codec_s, "firmware": fw, "physics": phys,
-                                 "other": max(0.0, lock - raw - codec_s - fw - phys)}
+        out["digest"][key] = {bus: sorted(d) for bus, d in digests.items()}
+        wall = lock["direct"]["wall"]  # type: ignore[index]
+        bus_s = raw["virtual"]["wall"]  # type: ignore[index]
+        out["breakdown"][key] = {
+            "bus": bus_s,
+            "codec": codec_s,
+            "firmware": fw,
+            "physics": phys,
+            "other": max(0.0, wall - bus_s - codec_s - fw - phys),
+        }
     for (plant, law), seq in seqs.items():
-        out["firmware"][law] = _best(lambda: _firmware_step_s(plant, law, seq), repeat)
+        out["firmware"][law] = _best(lambda plant=plant, law=law, seq=seq: _firmware_step_s(plant, law, seq), repeat)
     return out
 
 
+def digest_ok(m: dict[str, Any], key: str) -> bool:
+    """The lockstep runs on both buses gave one and the same ``trace_digest``."""
+    d = m["digest"][key]
+    return len(d["direct"]) == 1 and d["direct"] == d["virtual"]
+
+
+def _ratio(m: dict[str, Any], key: str, name: str, clock: str) -> float:
+    return m["lockstep"][key][name][clock] / m["raw_bus"][key]["virtual"][clock]
+
+
+def _recorder(m: dict[str, Any], key: str, clock: str) -> tuple[float, float]:
+    """The recorder's cost per tick (s) and its share of the tick: with minus without it."""
+    lk = m["lockstep"][key]
+    cost = max(0.0, lk["direct"][clock] - lk["direct, no trace"][clock])
+    return cost, cost / lk["direct"][clock]
+
+
 def to_json(m: dict[str, Any]) -> dict[str, Any]:
-    """``lockstep_ticks_per_s``, ``raw_bus_ticks_per_s`` (keys ``sea_rise_fir``, ``arm2_atan``),
-    ``firmware_step_us`` (per law), ``lockstep_breakdown_us`` and ``lockstep_vs_raw_bus``."""
+    """``lockstep_ticks_per_s``, ``raw_bus_ticks_per_s`` (keys ``sea_rise_fir``, ``arm2_atan``; the
+    default ``direct`` bus for the loop, python-can's ``virtual`` for the raw bus),
+    ``lockstep_vs_raw_bus`` (their ratio, wall clock; ``_cpu``: thread CPU time),
+    ``firmware_step_us`` (per law), ``lockstep_breakdown_us``, and per bus
+    ``lockstep_ticks_per_s_by_bus`` / ``raw_bus_ticks_per_s_by_bus``, the recorder's cost
+    ``recorder_us_per_tick`` / ``recorder_pct_of_tick`` (CPU time) and ``digest_check``."""
+    keys = list(m["lockstep"])
     return {
-        "lockstep_ticks_per_s": {k: round(1 / v) for k, v in m["lockstep"].items()},
-        "raw_bus_ticks_per_s": {k: round(1 / v) for k, v in m["raw_bus"].items()},
-        "lockstep_vs_raw_bus": {k: round(m["lockstep"][k] / m["raw_bus"][k], 2) for k in m["lockstep"]},
+        "lockstep_ticks_per_s": {k: round(1 / m["lockstep"][k]["direct"]["wall"]) for k in keys},
+        "raw_bus_ticks_per_s": {k: round(1 / m["raw_bus"][k]["virtual"]["wall"]) for k in keys},
+        "lockstep_vs_raw_bus": {k: round(_ratio(m, k, "direct", "wall"), 2) for k in keys},
+        "lockstep_vs_raw_bus_cpu": {k: round(_ratio(m, k, "direct", "cpu"), 2) for k in keys},
+        "lockstep_virtual_vs_raw_bus": {k: round(_ratio(m, k, "virtual", "wall"), 2) for k in keys},
+        "lockstep_ticks_per_s_by_bus": {
+            k: {name: round(1 / v["wall"]) for name, v in m["lockstep"][k].items()} for k in keys
+        },
+        "raw_bus_ticks_per_s_by_bus": {
+            k: {bus: round(1 / v["wall"]) for bus, v in m["raw_bus"][k].items()} for k in keys
+        },
+        "recorder_us_per_tick": {k: round(_recorder(m, k, "cpu")[0] * 1e6, 2) for k in keys},
+        "recorder_pct_of_tick": {k: round(_recorder(m, k, "cpu")[1] * 100, 1) for k in keys},
+        "digest_check": {k: {"ok": digest_ok(m, k), **m["digest"][k]} for k in keys},
         "firmware_step_us": {law: round(v * 1e6, 2) for law, v in m["firmware"].items()},
-        "lockstep_breakdown_us": {k: {part: round(v * 1e6, 1) for part, v in b.items()}
-                                  for k, b in m["breakdown"].items()},
+        "lockstep_breakdown_us": {
+            k: {part: round(v * 1e6, 1) for part, v in b.items()} for k, b in m["breakdown"].items()
+        },
     }
 
 
 def table(m: dict[str, Any]) -> str:
-    """(a) and (b) with the breakdown, then (c)."""
+    """(a) and (b) on both buses with the ratios, the recorder and the digest check; the
+    breakdown; then (c)."""
     body = []
     for key in PAIRS:
-        b = m["breakdown"][key]
-        body.append((key, f"{1 / m['raw_bus'][key]:.0f}", f"{1 / m['lockstep'][key]:.0f}",
-                     f"{m['lockstep'][key] / m['raw_bus'][key]:.2f}",
-                     *(f"{b[p] * 1e6:.1f}" for p in ("bus", "codec", "firmware", "physics", "other"))))
-    a = grid("(a)+(b) lockstep closed loop vs the raw virtual bus (ticks/s; per-tick breakdown in us)",
-             ("loop", "raw bus/s", "lockstep/s", "ratio", "bus", "codec", "firmware", "physics", "other"), body,
-             foot="targets: sea_rise_fir >= 6000/s (aim 10000) and ratio <= 2; arm2_atan >= 3500/s", left=1)
-    c = grid("(c) firmware step: estimate -> plan -> law -> limit (us per tick)", ("law", "us"),
-             [(law, f"{v * 1e6:.2f}") for law, v in m["firmware"].items()],
-             foot="targets: rise-fir <= 10 us, atan <= 15 us (two joints)", left=1)
-    return a + "\n\n" + c
+        raw, lk = m["raw_bus"][key], m["lockstep"][key]
+        for name in LOCKSTEP:
+            body.append(
+                (
+                    key,
+                    name,
+                    f"{1 / raw['virtual']['wall']:.0f}",
+                    f"{1 / lk[name]['wall']:.0f}",
+                    f"{lk[name]['cpu'] * 1e6:.1f}",
+                    f"{_ratio(m, key, name, 'wall'):.2f}",
+                    f"{_ratio(m, key, name, 'cpu'):.2f}",
+                    f"{RATIO_TARGET[key]:.1f}" if name == "direct" else "",
+                )
+            )
+    a = grid(
+        "(a)+(b) lockstep closed loop vs the raw python-can virtual bus (ticks/s wall; us/tick thread CPU)",
+        ("loop", "bus", "raw virtual/s", "lockstep/s", "cpu us", "ratio wall", "ratio cpu", "target"),
+        body,
+        foot="\n".join(
+            [
+                "raw bus, same frames prebuilt: "
+                + "; ".join(
+                    f"{key} virtual {1 / m['raw_bus'][key]['virtual']['wall']:.0f}/s, "
+                    f"direct {1 / m['raw_bus'][key]['direct']['wall']:.0f}/s"
+                    for key in PAIRS
+                ),
+                "recorder (direct minus direct, no trace; thread CPU): "
+                + "; ".join(
+                    "{} {:.1f} us = {:.1f} % of a tick".format(
+                        key, *(x * y for x, y in zip(_recorder(m, key, "cpu"), (1e6, 100)))
+                    )
+                    for key in PAIRS
+                )
+                + " (target < 10 %)",
+                "digest check, direct vs virtual: "
+                + "; ".join(
+                    f"{key} {'identical' if digest_ok(m, key) else 'DIFFERENT'} "
+                    f"({(m['digest'][key]['direct'] or ['-'])[0][:16]}...)"
+                    for key in PAIRS
+                ),
+            ]
+        ),
+        left=2,
+    )
+    bd = grid(
+        "per-tick breakdown of lockstep on direct (us, wall): bus = raw virtual, other = the rest",
+        ("loop", "bus", "codec", "firmware", "physics", "other"),
+        [
+            (key, *(f"{m['breakdown'][key][p] * 1e6:.1f}" for p in ("bus", "codec", "firmware", "physics", "other")))
+            for key in PAIRS
+        ],
+        left=1,
+    )
+    c = grid(
+        "(c) firmware step: estimate -> plan -> law -> limit (us per tick)",
+        ("law", "us"),
+        [(law, f"{v * 1e6:.2f}") for law, v in m["firmware"].items()],
+        foot="targets: rise-fir <= 10 us, atan <= 15 us (two joints)",
+        left=1,
+    )
+    return a + "\n\n" + bd + "\n\n" + c

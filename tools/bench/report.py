@@ -13,8 +13,9 @@ def grid(title: str, head: Sequence[str], body: Sequence[Sequence[str]], foot: s
     widths = [max(len(row[i]) for row in rows) for i in range(len(head))]
     lines = [title]
     for row in rows:
-        lines.append("  ".join(c.ljust(w) if i < left else c.rjust(w)
-                               for i, (c, w) in enumerate(zip(row, widths))).rstrip())
+        lines.append(
+            "  ".join(c.ljust(w) if i < left else c.rjust(w) for i, (c, w) in enumerate(zip(row, widths))).rstrip()
+        )
     if foot:
         lines.append(foot)
     return "\n".join(lines)

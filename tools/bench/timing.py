@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["TimingPlan", "QUICK", "FULL", "calibrate", "best_per_call_ns"]
+__all__ = ["FULL", "QUICK", "TimingPlan", "best_per_call_ns", "calibrate"]
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from tools.cli.common import UsageError
+from canrig.tools.cli.common import UsageError
 
 __all__ = ["add_subparser"]
 
@@ -15,12 +15,19 @@ DESCRIPTION = """\
 Measure, side by side in one run:
   (d) encode and decode of every DBC message with cantools and with canrig's compiled codec
       (us per frame, best of N perf_counter_ns loops, measured round-robin; ratio = cantools/canrig);
-  (a) the raw python-can virtual bus cost of exactly one tick's frames, per plant;
-  (b) the full lockstep closed loop (sea/rise-fir, arm2/atan) in ticks/s, broken down into bus,
-      codec, firmware step, physics and the rest; (b') the same with each optimisation undone;
+  (a) the raw python-can virtual bus cost of exactly one tick's frames, per plant (and the same
+      over canrig's direct bus);
+  (b) the full lockstep closed loop (sea/rise-fir, arm2/atan) in ticks/s on the direct bus (the
+      default), without the trace recorder, and on python-can's virtual bus, with its ratio to (a)
+      on wall time and on thread CPU time (targets: sea <= 2, arm2 <= 2.5), the recorder's cost
+      per tick, and the digest check (both buses must give the same trace_digest; exit 1 if
+      not); broken down into bus, codec, firmware step, physics and the rest; (b') the same with
+      each optimisation undone;
   (c) the firmware step (estimate -> plan -> law -> limit) of every law, us per tick;
   (e) the worst-case bus load (bit stuffing included) of each plant's frame schedule at 1 kHz on
       1 Mbit/s, computed from the DBC.
+--sweep measures instead canrig sweep's runs per second with 1 and 2 local workers and with a
+2-worker Dask LocalCluster, side by side (the same drawn plants; their rows must be identical).
 Prints tables; --json FILE writes the numbers (lockstep_ticks_per_s, raw_bus_ticks_per_s,
 firmware_step_us, codec_speedup, bus_load_pct, ...). Nothing is asserted: the numbers move with
 the load on the machine. --quick takes about 10 s, the full bench about a minute.
@@ -28,16 +35,25 @@ the load on the machine. --quick takes about 10 s, the full bench about a minute
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("bench", help="benchmark codec, bus, closed loop and firmware step; budget the bus load", description=DESCRIPTION,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = subparsers.add_parser(
+        "bench",
+        help="benchmark codec, bus, closed loop and firmware step; budget the bus load",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON to FILE")
     p.add_argument("--quick", action="store_true", help="fewer and shorter repeats (noisier)")
+    p.add_argument(
+        "--sweep",
+        action="store_true",
+        help="instead: canrig sweep's throughput with 1 and 2 local workers and a 2-worker Dask LocalCluster",
+    )
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
     p.set_defaults(func=_main)
 
 
 def _main(args: argparse.Namespace) -> int:
-    from tools.bench import run_bench  # imported late: keeps `canrig --help` fast
+    from canrig.tools.bench import run_bench  # imported late: keeps `canrig --help` fast
 
     if args.json is not None and not args.json.parent.is_dir():
         raise UsageError(f"--json {args.json}: directory {args.json.parent} does not exist")
@@ -47,7 +63,7 @@ def _main(args: argparse.Namespace) -> int:
         if verbose:
             print(f"bench: {label} ...", file=sys.stderr, flush=True)
 
-    result = run_bench(quick=args.quick, note=note)
+    result = run_bench(quick=args.quick, note=note, sweep=args.sweep)
     print(result.text())
     print(f"\nbench {'--quick ' if args.quick else ''}took {result.data['bench']['elapsed_s']:.1f} s")
     if args.json is not None:
@@ -56,4 +72,7 @@ def _main(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise UsageError(f"--json {args.json}: cannot write: {exc.strerror}") from None
         print(f"json: {args.json}")
+    if not result.data["bench"]["digest_ok"]:
+        print("canrig: error: contenders that must agree did not (trace digests or sweep rows)", file=sys.stderr)
+        return 1
     return 0

@@ -8,11 +8,15 @@ import sys
 import time
 from typing import Any
 
-__all__ = ["positive_float", "nonneg_int", "Progress", "format_metrics", "UsageError"]
+from canrig.runtime.errors import CanrigError
+
+__all__ = ["Progress", "UsageError", "format_metrics", "nonneg_int", "positive_float"]
 
 
-class UsageError(ValueError):
+class UsageError(CanrigError, ValueError):
     """A bad command-line value (exit 2)."""
+
+    exit_code = 2
 
 
 def positive_float(text: str) -> float:
@@ -93,19 +97,45 @@ def format_metrics(m: dict[str, Any]) -> str:
         f"digest {m['trace_digest'][:16]}",
     ]
     if m.get("faults_injected"):
-        lines.append("faults injected: " + ", ".join(f"{k} {v}" for k, v in m["faults_injected"].items())
-                     + "; rejected: " + (", ".join(f"{k} {v}" for k, v in m["frames"]["rejected"].items()) or "none"))
+        lines.append(
+            "faults injected: "
+            + ", ".join(f"{k} {v}" for k, v in m["faults_injected"].items())
+            + "; rejected: "
+            + (", ".join(f"{k} {v}" for k, v in m["frames"]["rejected"].items()) or "none")
+        )
     rows = [
-        ("joint", "settle s", "overshoot deg", "residual pp deg", "ss error deg", "rms err deg",
-         "max err >2s deg", "peak demand Nm", "peak torque Nm", "limit Nm", "bound Nm", "limit hit"),
+        (
+            "joint",
+            "settle s",
+            "overshoot deg",
+            "residual pp deg",
+            "ss error deg",
+            "rms err deg",
+            "max err >2s deg",
+            "peak demand Nm",
+            "peak torque Nm",
+            "limit Nm",
+            "bound Nm",
+            "limit hit",
+        ),
     ]
     for j in m["joints"]:
-        rows.append((
-            j["name"], _num(j["settling_time_s"]), _deg(j["overshoot_rad"]), _deg(j["residual_pp_rad"]),
-            _deg(j["steady_state_error_rad"]), _deg(j["rms_error_rad"]), _deg(j["max_error_after_2s_rad"]),
-            _num(j["peak_demand_nm"], ".2f"), _num(j["peak_torque_nm"], ".2f"), _num(j["torque_limit_nm"], ".1f"),
-            _num(j.get("torque_bound_nm"), ".1f"), "yes" if j["limit_hit"] else "no",
-        ))
+        rows.append(
+            (
+                j["name"],
+                _num(j["settling_time_s"]),
+                _deg(j["overshoot_rad"]),
+                _deg(j["residual_pp_rad"]),
+                _deg(j["steady_state_error_rad"]),
+                _deg(j["rms_error_rad"]),
+                _deg(j["max_error_after_2s_rad"]),
+                _num(j["peak_demand_nm"], ".2f"),
+                _num(j["peak_torque_nm"], ".2f"),
+                _num(j["torque_limit_nm"], ".1f"),
+                _num(j.get("torque_bound_nm"), ".1f"),
+                "yes" if j["limit_hit"] else "no",
+            )
+        )
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for r in rows:
         lines.append("  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))))

@@ -7,23 +7,22 @@ Exit status: 0 success, 1 a run faulted or an unexpected error, 2 bad arguments 
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 
-from dbc.configfile import ConfigError
-from dbc.errors import ContractError
-from tools.cli import bench, demo, replay, report, rig, run
-from tools.cli.common import UsageError
+from canrig.runtime.errors import CanrigError
+from canrig.tools.cli import bench, demo, drive, hops, identify, monitor, replay, report, rig, run, sweep
 
-__all__ = ["main", "build_parser"]
+__all__ = ["build_parser", "main"]
 
-SUBCOMMANDS = (run, rig, demo, report, replay, bench)
+SUBCOMMANDS = (run, rig, drive, demo, report, replay, bench, identify, monitor, hops, sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="canrig",
         description="A robot-joint controller written like firmware, over CAN (python-can), "
-                    "against a virtual drive/encoder/physics rig.",
+        "against a virtual drive/encoder/physics rig.",
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(title="subcommands", dest="command", metavar="SUBCOMMAND")
@@ -37,22 +36,22 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     debug = getattr(args, "debug", False)
+    if not debug:
+        # canopen logs an SDO abort it sends as an error; the refusal line names it already
+        quiet = logging.getLogger("canopen")
+        if not any(isinstance(h, logging.NullHandler) for h in quiet.handlers):
+            quiet.addHandler(logging.NullHandler())
     try:
         return int(args.func(args))
-    except (ConfigError, UsageError) as exc:
+    except CanrigError as exc:  # every error raised on purpose: one line, its own exit status
         if debug:
             raise
         print(f"canrig: error: {exc}", file=sys.stderr)
-        return 2
-    except ContractError as exc:
-        if debug:
-            raise
-        print(f"canrig: error: {exc}", file=sys.stderr)
-        return 2
+        return exc.exit_code
     except KeyboardInterrupt:
         print("canrig: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:  # noqa: BLE001 - the one place that turns bugs into one line
+    except Exception as exc:
         if debug:
             raise
         print(f"canrig: error: {type(exc).__name__}: {exc} (run with --debug for the traceback)", file=sys.stderr)

@@ -1,4 +1,4 @@
-"""``canrig rig``: the rig (drive, encoders, physics) as its own process — same as ``python -m rig_sim``."""
+"""``canrig rig``: the rig (drive, encoders, physics) as its own process — same as ``python -m canrig.rig_sim``."""
 
 from __future__ import annotations
 
@@ -9,25 +9,34 @@ __all__ = ["add_subparser"]
 DESCRIPTION = """\
 Serve the virtual rig as a CAN node on any python-can bus until SIGINT/SIGTERM, then exit 0 and
 write DIR/rig-metrics.json (frames, rejections, physics steps, late and missing commands).
-Physics advances only on SYNC. Bus arguments are python-can's own (-i/--interface, -c/--channel,
--b/--bitrate, --bus-kwargs ...; python-can's configuration files apply when they are omitted).
+The drives are configured by their master over the bus (SDO in PRE-OPERATIONAL): the cycle
+period 0x1006 the physics integrates per SYNC, the heartbeats, the mode, the PDO mappings, and
+whether the master runs in lockstep. Physics advances only on SYNC. With --rate the drives refuse
+a master that configures another cycle period. Bus arguments are python-can's own
+(-i/--interface, -c/--channel, -b/--bitrate, --bus-kwargs ...; python-can's configuration files
+apply when they are omitted).
 
-  canrig rig --plant sea -i remote -c ws://127.0.0.1:54701/ --out /tmp/rig
-  canrig rig --plant sea -i socketcan -c vcan0
+  canrig rig -i remote -c ws://127.0.0.1:54701/ --out /tmp/rig
+  canrig rig --plant arm2 -i socketcan -c vcan0
 """
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
-    from rig_sim.cli import build_parser
+    from canrig.rig_sim.cli import build_parser
 
     parent = build_parser("canrig rig", add_help=False)
-    p = subparsers.add_parser("rig", help="run the rig as its own process on a CAN bus", description=DESCRIPTION,
-                              parents=[parent], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = subparsers.add_parser(
+        "rig",
+        help="run the rig as its own process on a CAN bus",
+        description=DESCRIPTION,
+        parents=[parent],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
     p.set_defaults(func=_main, _rig_parser=p)
 
 
 def _main(args: argparse.Namespace) -> int:
-    from rig_sim.cli import run_from_namespace
+    from canrig.rig_sim.cli import run_from_namespace
 
     return run_from_namespace(args, prog="canrig rig")

@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
-from firmware_py.apps import APPS, laws_for
-from tools.cli.common import Progress, UsageError, format_metrics, nonneg_int, positive_float
-from tools.runconfig import BUSES, MODES, RIGS, resolve
-from tools.recorder import trace_format
+from canrig.firmware_py.apps import APPS, laws_for
+from canrig.tools.busserver import RELAYS
+from canrig.tools.cli.common import Progress, UsageError, format_metrics, nonneg_int, positive_float
+from canrig.tools.recorder import trace_format
+from canrig.tools.runconfig import BUSES, MODES, RIGS, resolve
 
-__all__ = ["add_subparser", "run_and_report"]
+__all__ = ["add_process_arguments", "add_subparser", "cpu_spec", "run_and_report"]
 
 DESCRIPTION = """\
 Run one experiment: the controller (firmware_py) against the rig (rig_sim), every frame between
@@ -35,51 +37,136 @@ pre-flight check, 130 interrupted (the run folder is still written).
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     all_laws = sorted({law for plant in APPS for law in laws_for(plant)})
-    p = subparsers.add_parser("run", help="run one experiment", description=DESCRIPTION,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = subparsers.add_parser(
+        "run", help="run one experiment", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--plant", choices=sorted(APPS), help="plant the rig simulates (default: sea)")
     p.add_argument("--law", choices=all_laws, help="control law (default: the plant's first, rise-fir for sea)")
-    p.add_argument("--mode", choices=MODES,
-                   help="lockstep (default): SYNC k+1 as soon as command k is out; realtime: SYNC k at "
-                        "t0 + k/rate on the monotonic clock")
-    p.add_argument("--rig", choices=RIGS,
-                   help="inproc: the rig in this process (default for lockstep); process: the rig as a child "
-                        "process (default for realtime); none: something else answers on the bus")
-    p.add_argument("--bus", choices=BUSES,
-                   help="virtual: python-can's in-process bus (default with an inproc rig); remote: a "
-                        "python-can-remote server on 127.0.0.1 started for the run (default with a rig "
-                        "process); external: the bus given by --interface/--channel")
-    p.add_argument("-i", "--interface", metavar="INTERFACE",
-                   help="python-can interface of an external bus, e.g. socketcan, or remote to join a running "
-                        "server (implies --bus external)")
-    p.add_argument("-c", "--channel", metavar="CHANNEL",
-                   help="python-can channel of an external bus, e.g. vcan0, can0, ws://127.0.0.1:54701/")
+    p.add_argument(
+        "--mode",
+        choices=MODES,
+        help="lockstep (default): SYNC k+1 as soon as command k is out; realtime: SYNC k at "
+        "t0 + k/rate on the monotonic clock",
+    )
+    p.add_argument(
+        "--rig",
+        choices=RIGS,
+        help="inproc: the rig in this process (default for lockstep); process: the rig as a child "
+        "process (default for realtime); none: something else answers on the bus",
+    )
+    p.add_argument(
+        "--bus",
+        choices=BUSES,
+        help="direct: canrig's lean in-process bus, python-can interface canrig_direct (default with "
+        "an inproc rig); virtual: python-can's in-process bus (same trace, slower); remote: a "
+        "python-can-remote server on 127.0.0.1 started for the run (default with a rig "
+        "process); external: the bus given by --interface/--channel",
+    )
+    p.add_argument(
+        "-i",
+        "--interface",
+        metavar="INTERFACE",
+        help="python-can interface of an external bus, e.g. socketcan, or remote to join a running "
+        "server (implies --bus external)",
+    )
+    p.add_argument(
+        "-c",
+        "--channel",
+        metavar="CHANNEL",
+        help="python-can channel of an external bus, e.g. vcan0, can0, ws://127.0.0.1:54701/",
+    )
     p.add_argument("-b", "--bitrate", type=int, metavar="BITRATE", help="bit rate for an external bus")
     p.add_argument("--duration", type=positive_float, metavar="S", help="experiment length in seconds (default 5)")
     p.add_argument("--rate", type=positive_float, metavar="HZ", help="control and SYNC rate (default 1000)")
     p.add_argument("--seed", type=nonneg_int, metavar="N", help="seed of the rig's RNG (default 0)")
-    p.add_argument("--fault", action="append", metavar="SPEC", dest="faults",
-                   help="inject a fault, repeatable: [SIDE:]KIND=ARGS[@MESSAGE] with SIDE rig (default: frames "
-                        "the rig sends) or ctrl (frames the controller sends) and KIND one of drop=P, burst=P:L, "
-                        "delay=P:N, duplicate=P, reorder=P, corrupt=P, stuck=T0:DUR, spike=T:COUNTS (encoder "
-                        "faults, rig side); e.g. --fault drop=0.01 --fault ctrl:corrupt=0.001. Seeded by --seed")
+    p.add_argument(
+        "--profile",
+        choices=("canrig", "cia402"),
+        help="bus profile: canrig (canrig's frames with SYNC counter and CRC-8) or cia402 (what a stock "
+        "CiA 402 drive speaks: torques in per mille of the rated torque, no counter, no CRC); default canrig",
+    )
+    p.add_argument(
+        "--fault",
+        action="append",
+        metavar="SPEC",
+        dest="faults",
+        help="inject a fault, repeatable: [SIDE:]KIND=ARGS[@MESSAGE] with SIDE rig (default: frames "
+        "the rig sends) or ctrl (frames the controller sends) and KIND one of drop=P, burst=P:L, "
+        "delay=P:N, duplicate=P, reorder=P, corrupt=P, stuck=T0:DUR, spike=T:COUNTS (encoder "
+        "faults, rig side); e.g. --fault drop=0.01 --fault ctrl:corrupt=0.001. Seeded by --seed",
+    )
     p.add_argument("--config", type=Path, metavar="FILE", help="configuration file (TOML), e.g. a run's config.toml")
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default runs/<plant>-<law>-<UTC time>/)")
-    p.add_argument("--trace", type=Path, metavar="FILE",
-                   help="trace file; its suffix picks the format: .log (candump), .asc, .blf, .csv, "
-                        "or .log.gz/.asc.gz/.csv.gz (default DIR/trace.log)")
-    p.add_argument("--force", action="store_true", default=None,
-                   help="start even if a pre-flight check (the a-priori torque bound) refuses")
+    p.add_argument(
+        "--trace",
+        type=Path,
+        metavar="FILE",
+        help="trace file; its suffix picks the format: .log (candump), .asc, .blf, .csv, "
+        "or .log.gz/.asc.gz/.csv.gz (default DIR/trace.log)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        default=None,
+        help="start even if a pre-flight check (the a-priori torque bound) refuses",
+    )
+    p.add_argument(
+        "--monitor",
+        action="store_true",
+        help="watch the run live with canrig monitor on its own bus (a child process on a remote or external "
+        "bus, a thread on the virtual bus); replaces the progress display",
+    )
+    add_process_arguments(p)
     p.add_argument("--quiet", action="store_true", help="print only the run folder")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
     p.set_defaults(func=_main)
 
 
-def run_and_report(overrides: dict, config: Path | None, out: Path | None, quiet: bool,
-                   trace: Path | None = None) -> int:
+def add_process_arguments(p: argparse.ArgumentParser) -> None:
+    """``--relay`` and ``--cpus``: how the processes of a run are carried out (no effect on the trace)."""
+    p.add_argument(
+        "--relay",
+        choices=RELAYS,
+        default="hub",
+        help="bus server of --bus remote: hub (canrig's one-thread relay, default) or can-remote "
+        "(python-can-remote's RemoteServer); both speak python-can-remote's protocol",
+    )
+    p.add_argument(
+        "--cpus",
+        type=cpu_spec,
+        default={},
+        metavar="SPEC",
+        help="CPU affinity per process, e.g. controller=1,rig=0,server=0 (a process may list several "
+        "CPUs: rig=0+1); default: the kernel decides",
+    )
+
+
+def cpu_spec(text: str) -> dict[str, tuple[int, ...]]:
+    """``controller=1,rig=0,server=0`` -> ``{"controller": (1,), ...}``."""
+    out: dict[str, tuple[int, ...]] = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, _, cpus = part.partition("=")
+        if name not in ("controller", "rig", "server") or not cpus:
+            raise argparse.ArgumentTypeError(f"{part!r}: expected controller=N, rig=N or server=N")
+        try:
+            out[name] = tuple(int(c) for c in cpus.split("+"))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{part!r}: CPUs are integers, e.g. rig=0+1") from None
+    return out
+
+
+def run_and_report(
+    overrides: dict,
+    config: Path | None,
+    out: Path | None,
+    quiet: bool,
+    trace: Path | None = None,
+    options: Any = None,
+    monitor: bool = False,
+) -> int:
     """Resolve, run, print the table; return the exit status."""
-    from tools import session  # imported late (matplotlib): keeps `canrig --help` and `canrig replay` fast
-    from tools.rundir import default_run_dir
+    from canrig.tools import session  # imported late (matplotlib): keeps `canrig --help` and `canrig replay` fast
+    from canrig.tools.rundir import default_run_dir
 
     if trace is not None:
         try:
@@ -88,9 +175,15 @@ def run_and_report(overrides: dict, config: Path | None, out: Path | None, quiet
             raise UsageError(f"--trace: {exc}") from None
     resolved = resolve(config, overrides)
     out_dir = out if out is not None else default_run_dir(resolved.run.plant, resolved.run.law)
-    progress = Progress(f"{resolved.run.plant}/{resolved.run.law}", enabled=False if quiet else None)
+    progress = Progress(f"{resolved.run.plant}/{resolved.run.law}", enabled=False if quiet or monitor else None)
+    attach = None
+    if monitor:
+        from canrig.tools.monitor.attach import monitor_attacher
+
+        # lockstep SYNCs keep no period: the monitor then reads the pace from the first SYNCs
+        attach = monitor_attacher(rate_hz=resolved.run.rate_hz if resolved.run.mode == "realtime" else None)
     try:
-        outcome = session.run(resolved, out_dir, progress=progress, trace_path=trace)
+        outcome = session.run(resolved, out_dir, progress=progress, trace_path=trace, options=options, monitor=attach)
     finally:
         progress.close()
     if not quiet and outcome.result.refused is None:
@@ -99,8 +192,11 @@ def run_and_report(overrides: dict, config: Path | None, out: Path | None, quiet
     if outcome.result.refused is not None:
         print(f"canrig: error: refused to start: {outcome.result.refused}", file=sys.stderr)
     elif outcome.result.faulted:
-        print("canrig: the run faulted: " + "; ".join(
-            f"{f['reason']}: {f.get('detail', '')}" for f in outcome.metrics["faults"]), file=sys.stderr)
+        print(
+            "canrig: the run faulted: "
+            + "; ".join(f"{f['reason']}: {f.get('detail', '')}" for f in outcome.metrics["faults"]),
+            file=sys.stderr,
+        )
     elif outcome.result.interrupted:
         print(f"canrig: interrupted after {outcome.result.ticks} ticks; run folder written", file=sys.stderr)
     return outcome.exit_code
@@ -110,8 +206,30 @@ def _main(args: argparse.Namespace) -> int:
     bus = args.bus
     if bus is None and (args.interface or args.channel):
         bus = "external"
-    overrides = {"plant": args.plant, "law": args.law, "mode": args.mode, "rig": args.rig, "bus": bus,
-                 "interface": args.interface, "channel": args.channel, "bitrate": args.bitrate,
-                 "duration_s": args.duration, "rate_hz": args.rate, "seed": args.seed,
-                 "faults": args.faults, "force": args.force}
-    return run_and_report(overrides, args.config, args.out, args.quiet, args.trace)
+    overrides = {
+        "plant": args.plant,
+        "law": args.law,
+        "mode": args.mode,
+        "rig": args.rig,
+        "bus": bus,
+        "interface": args.interface,
+        "channel": args.channel,
+        "bitrate": args.bitrate,
+        "duration_s": args.duration,
+        "rate_hz": args.rate,
+        "seed": args.seed,
+        "profile": args.profile,
+        "faults": args.faults,
+        "force": args.force,
+    }
+    from canrig.tools.session import RunOptions
+
+    return run_and_report(
+        overrides,
+        args.config,
+        args.out,
+        args.quiet,
+        args.trace,
+        RunOptions(relay=args.relay, cpus=args.cpus),
+        monitor=args.monitor,
+    )

@@ -1,16 +1,28 @@
 """Trace replay: the regression harness.
 
-A recorded bus trace is fed, frame by frame in recorded order, into a controller rebuilt from a
+A recorded bus trace is fed, in the order the controller saw it, into a controller rebuilt from a
 configuration, and every frame the controller sends is compared byte for byte with the recorded
-one (:func:`~tools.replay.engine.replay_trace`). Modules: :mod:`~tools.replay.reader` (robust
-trace reading), :mod:`~tools.replay.frames` (what the DBC says about a frame),
-:mod:`~tools.replay.bus` (the replay bus: feeding, tick segmentation, comparison),
-:mod:`~tools.replay.report` (text and JSON).
+one (:func:`~canrig.tools.replay.engine.replay_trace`). Modules: :mod:`~canrig.tools.replay.reader`
+(robust trace reading), :mod:`~canrig.tools.replay.order` (a listener's log back in bus order),
+:mod:`~canrig.tools.replay.frames` (what the DBC says about a frame),
+:mod:`~canrig.tools.replay.view` (who sent each frame, the ticks, how the run began and ended),
+:mod:`~canrig.tools.replay.timeline` (what the wall clock decided in a real-time run, and the
+controller's order of another node's trace), :mod:`~canrig.tools.replay.clock` (the virtual
+clock and the real-time scheduler fed from the trace), :mod:`~canrig.tools.replay.bus` (the replay
+bus: feeding, tick segmentation, comparison), :mod:`~canrig.tools.replay.report` (text and JSON),
+:mod:`~canrig.tools.replay.suite` (``canrig replay --all DIR``).
 """
 
-from tools.replay.engine import ReplaySetupError, replay_trace
-from tools.replay.reader import TraceError, read_trace
-from tools.replay.report import ReplayReport, format_report, report_json
+from canrig.tools.replay.engine import ReplaySetupError, replay_trace
+from canrig.tools.replay.reader import TraceError, read_trace
+from canrig.tools.replay.report import ReplayReport, format_report, report_json
 
-__all__ = ["replay_trace", "ReplaySetupError", "TraceError", "read_trace", "ReplayReport", "format_report",
-           "report_json"]
+__all__ = [
+    "ReplayReport",
+    "ReplaySetupError",
+    "TraceError",
+    "format_report",
+    "read_trace",
+    "replay_trace",
+    "report_json",
+]

@@ -1,46 +1,68 @@
 """``replay_trace``: rebuild the controller from a configuration and run it against a trace.
 
-The controller is built exactly as ``canrig run`` builds it (:func:`tools.runconfig.resolve`,
-:func:`firmware_py.config.build_app`) and runs in the real :class:`~firmware_py.loop.LockstepLoop`
-(NMT start, enable sequence, ticks, shut-down) on a :class:`~tools.replay.bus.ReplayBus`, with a
-:class:`~tools.replay.bus.VirtualClock` as its watchdog clock. Nothing of the firmware is
-stubbed: what is compared is every frame it puts on the bus.
+The controller is built exactly as ``canrig run`` builds it (:func:`canrig.tools.runconfig.resolve`,
+:func:`canrig.firmware_py.config.build_app`) and runs in the real loop of the recorded run's mode —
+:class:`~canrig.firmware_py.loop.LockstepLoop`, or for a real-time run
+:class:`~canrig.tools.replay.clock.ReplayRealtimeLoop` (the real-time loop on a scheduler fed from
+the trace) — on a :class:`~canrig.tools.replay.bus.ReplayBus`, with a
+:class:`~canrig.tools.replay.clock.VirtualClock` as its clock. Nothing of the firmware is stubbed:
+what is compared is every frame it puts on the bus.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from firmware_py.config import build_app
-from firmware_py.loop import LockstepLoop
-from tools.recorder import digest_frames
-from tools.replay.bus import STOP_TAG, ReplayBus, VirtualClock
-from tools.replay.frames import is_controller_frame, message_name, sync_id
-from tools.replay.reader import TraceFrame, read_trace
-from tools.replay.report import ReplayReport
-from tools.runconfig import resolve
+from canrig.dbc.profiles import profile_codec
+from canrig.firmware_py.config import build_app
+from canrig.firmware_py.loop import ControlLoop, LockstepLoop
+from canrig.firmware_py.result import LoopResult
+from canrig.runtime.errors import CanrigError
+from canrig.tools.recorder import digest_frames
+from canrig.tools.replay.bus import ReplayBus, ReplayStopped
+from canrig.tools.replay.clock import ReplayRealtimeLoop, VirtualClock
+from canrig.tools.replay.order import bus_order
+from canrig.tools.replay.reader import TraceFrame, read_trace
+from canrig.tools.replay.report import ReplayReport, cross_check
+from canrig.tools.replay.timeline import Normalized, Timeline, normalize, spread
+from canrig.tools.replay.view import TraceView, attribute
+from canrig.tools.runconfig import Resolved, resolve
 
-__all__ = ["ReplaySetupError", "replay_trace", "find_config"]
+__all__ = ["ReplaySetupError", "find_config", "replay_trace"]
+
+#: Ticks between the loop's checks of its child processes (the loop's default, as in a run).
+PROGRESS_EVERY = 250
+#: Replays more, at most, to settle ticks whose held-or-fresh decision the time stamps of another
+#: node's trace could not (each one tries the other reading of one such tick).
+MAX_RETRIES = 8
 
 
-class ReplaySetupError(ValueError):
+class ReplaySetupError(CanrigError, ValueError):
     """The replay cannot start (no configuration found)."""
+
+    exit_code = 2
 
 
 def find_config(trace: Path, config: Path | None) -> Path:
-    """*config*, else the ``config.toml`` beside *trace*.
+    """*config*, else ``STEM.toml`` beside *trace* (``ext.log`` -> ``ext.toml``), else the
+    ``config.toml`` beside it.
 
     :raises ReplaySetupError: if there is none.
     """
     if config is not None:
         return config
-    beside = trace.parent / "config.toml"
-    if not beside.is_file():
-        raise ReplaySetupError(f"{trace}: no config.toml beside the trace (in {trace.parent or '.'}); "
-                               f"pass --config FILE (the run's config.toml)")
-    return beside
+    stem = trace.name.split(".")[0]
+    for beside in (trace.parent / f"{stem}.toml", trace.parent / "config.toml"):
+        if beside.is_file():
+            return beside
+    raise ReplaySetupError(
+        f"{trace}: no config.toml beside the trace (in {trace.parent or '.'}); "
+        "pass --config FILE (the run's config.toml)"
+    )
 
 
 def _recorded_metrics(trace: Path, notes: list[str]) -> dict[str, Any] | None:
@@ -55,82 +77,314 @@ def _recorded_metrics(trace: Path, notes: list[str]) -> dict[str, Any] | None:
     except (ValueError, KeyError, TypeError, OSError):
         notes.append(f"{path} is not a canrig metrics.json: ignored")
         return None
-    return m
+    return m if isinstance(m, dict) else None
 
 
-def _interrupted_at(frames: list[TraceFrame]) -> int | None:
-    """First controlword after the last SYNC: where the shut-down of an interrupted run began."""
-    sid = sync_id()
-    last_sync = max((i for i, f in enumerate(frames) if is_controller_frame(f.msg) and f.msg.arbitration_id == sid),
-                    default=None)
-    if last_sync is None:
+def _external_stop(recorded: dict[str, Any] | None, view: TraceView) -> str | None:
+    """The recorded run's fault that came from outside the controller, if it stopped on one: a
+    ``drive_fault`` after its last tick's commands (between ticks the loop checks only its child
+    processes: one had died). Replay reports it through the loop's own check, at the same tick."""
+    if recorded is None or not view.ending.fault_after_tick:
         return None
-    for i in range(last_sync + 1, len(frames)):
-        msg = frames[i].msg
-        if is_controller_frame(msg) and message_name(msg).startswith("CONTROLWORD_"):
-            return i
+    faults = recorded.get("faults") or []
+    if faults and faults[0].get("reason") == "drive_fault":
+        return str(faults[0].get("detail", "drive fault"))
     return None
 
 
-def replay_trace(trace: str | Path, config: str | Path | None = None, *,
-                 all_divergences: bool = False) -> ReplayReport:
-    """Replay *trace* into the controller configured by *config* (default: ``config.toml`` beside it).
+@dataclass
+class _Attempt:
+    bus: ReplayBus
+    loop: ControlLoop
+    result: LoopResult
+    view: TraceView
+    normalized: Normalized | None
+    aborted: bool = False
 
-    :param all_divergences: record every divergence instead of stopping at the first.
-    :raises tools.replay.reader.TraceError: the trace cannot be read (file, line, what).
-    :raises ReplaySetupError: no configuration found.
-    :raises dbc.configfile.ConfigError: the configuration is invalid.
-    """
-    trace = Path(trace)
-    frames = read_trace(trace)
-    cfg = find_config(trace, Path(config) if config is not None else None)
-    resolved = resolve(cfg)
-    notes: list[str] = []
-    recorded = _recorded_metrics(trace, notes)
-    interrupted_at = None
-    complete = False
-    if recorded is not None:
-        complete = recorded.get("trace", {}).get("frames") == len(frames)
-        if not complete:
-            notes.append(f"{trace.parent / 'metrics.json'} counts {recorded.get('trace', {}).get('frames')} frames, "
-                         f"the trace holds {len(frames)}: it is not the whole recorded run")
-        if recorded.get("trace_digest") and digest_frames(f.msg for f in frames) != recorded["trace_digest"]:
-            notes.append(f"the trace's digest differs from trace_digest in {trace.parent / 'metrics.json'}: "
-                         "the file was changed after it was recorded")
-        if recorded.get("interrupted"):
-            interrupted_at = _interrupted_at(frames)
-    clock = VirtualClock()
-    bus = ReplayBus(frames, clock=clock, stop_at_first=not all_divergences, interrupted_at=interrupted_at,
-                    complete=complete)
+    @property
+    def first_tick(self) -> int | None:
+        """Tick of the first divergence (``None``: identical)."""
+        if not self.bus.divergences:
+            return None
+        d = self.bus.divergences[0]
+        return d.expected_tick if d.expected_tick is not None else d.tick
+
+
+def _slack(resolved: Resolved, view: TraceView) -> float:
+    """How far a recorded decision time may be off: a few us of rounding in the controller's own
+    trace; in another node's, how late it stamped a SYNC (its clock is not the controller's)."""
+    if view.source == "controller":
+        return 5e-6
+    return max(50e-6, 0.1 * resolved.run.period_s, spread(view.ticks, resolved.run.period_s))
+
+
+def _attempt(
+    frames: list[TraceFrame],
+    resolved: Resolved,
+    recorded: dict[str, Any] | None,
+    *,
+    all_divergences: bool,
+    complete: bool,
+    overrides: dict[int, bool],
+    progress: Callable[[int, int], None] | None = None,
+) -> _Attempt:
+    run = resolved.run
+    realtime = run.mode == "realtime"
     app = build_app(resolved.controller)
-    loop = LockstepLoop(bus, app, rate_hz=resolved.run.rate_hz, ticks=bus.trace_ticks,
-                        params=resolved.controller.controller, clock=clock)
+    codec = profile_codec(run.profile)
+    view = attribute(frames, realtime=realtime, period_s=run.period_s, metrics=recorded, codec=codec)
+    rt = resolved.controller.realtime
+    timeout = None if realtime else resolved.controller.controller.response_timeout_s
+    own = view.source == "controller"
+    normalized: Normalized | None = normalize(
+        view, app.node_ids, run.period_s, rt.late_tolerance, rt.overrun, overrides, lockstep_timeout_s=timeout, own=own
+    )
+    if normalized is not None and normalized.held:
+        assumed = view.assumed
+        view = attribute(normalized.frames, realtime=realtime, period_s=run.period_s, metrics=recorded, codec=codec)
+        view.assumed = assumed
+        if own:
+            view.assumed.append(
+                "the trace was recorded before the safe stop went out at once: the feedback recorded before "
+                "it came after the decision to stop, and is fed after it"
+            )
+    if own:
+        normalized = None
+    ending = view.ending
+    if recorded is not None:
+        interrupt = bool(recorded.get("interrupted"))
+    else:
+        last = view.ticks[-1].k + 1 if view.ticks else 0
+        interrupt = ending.shutdown_at is not None and not ending.faulted and last < run.ticks
+    external = _external_stop(recorded, view)
+    clock = VirtualClock()
+    bus = ReplayBus(view, clock=clock, stop_at_first=not all_divergences, complete=complete, interrupt=interrupt)
+    aborted: list[str] = []
+
+    def should_abort() -> str | None:  # polled between ticks, every PROGRESS_EVERY, as in the run
+        if external is not None and not aborted and bus.at(view.ending.fault_at):
+            aborted.append(external)
+            return external
+        return None
+
+    common: dict[str, Any] = dict(
+        params=resolved.controller.controller,
+        bringup=resolved.controller.bringup,
+        boot=view.boot,
+        clock=clock,
+        progress=progress,
+        progress_every=PROGRESS_EVERY,
+        should_abort=should_abort if external is not None else None,
+    )
+    loop: ControlLoop
+    if realtime:
+        ticks = view.ticks[-1].k + 1 if view.ticks else 0
+        loop = ReplayRealtimeLoop(
+            bus,
+            app,
+            rate_hz=run.rate_hz,
+            ticks=ticks,
+            realtime=resolved.controller.realtime,
+            timeline=Timeline(view, run.period_s, external_stop=external is not None),
+            slack_s=_slack(resolved, view),
+            **common,
+        )
+    else:
+        loop = LockstepLoop(bus, app, rate_hz=run.rate_hz, ticks=len(view.ticks), **common)
     try:
         result = loop.run()
     finally:
         bus.shutdown()
     bus.finish()
-    if bus.trace_ticks != resolved.run.ticks:
-        notes.append(f"the trace holds {bus.trace_ticks} ticks, the configuration plans {resolved.run.ticks}: "
-                     f"the replay ran the trace's {bus.trace_ticks}")
+    return _Attempt(bus, loop, result, view, normalized, bool(aborted))
+
+
+def _search(first: _Attempt, run_with: Any) -> tuple[_Attempt, dict[int, bool], int]:
+    """Try the other reading of ambiguous ticks before the first divergence (latest first), while
+    that moves the divergence later or removes it. Returns the best attempt, its overrides and the
+    number of replays tried."""
+    best, tries = first, 0
+    overrides: dict[int, bool] = {}
+    while best.first_tick is not None and best.normalized is not None and tries < MAX_RETRIES:
+        held = set(best.normalized.held)
+        cands = [k for k in best.normalized.ambiguous if k <= best.first_tick and k not in overrides]
+        improved = False
+        for k in reversed(cands):
+            if tries >= MAX_RETRIES:
+                break
+            tries += 1
+            trial = {**overrides, k: k not in held}
+            got = run_with(trial)
+            if got.first_tick is None or got.first_tick > best.first_tick:
+                best, overrides, improved = got, trial, True
+                break
+        if not improved:
+            break
+    return best, overrides, tries
+
+
+def replay_trace(
+    trace: str | Path,
+    config: str | Path | None = None,
+    *,
+    all_divergences: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> ReplayReport:
+    """Replay *trace* into the controller configured by *config* (default: ``config.toml`` beside it).
+
+    :param all_divergences: record every divergence instead of stopping at the first.
+    :param progress: called as ``progress(tick, ticks)`` every 250 ticks of each replay.
+    :raises canrig.tools.replay.reader.TraceError: the trace cannot be read (file, line, what).
+    :raises ReplaySetupError: no configuration found.
+    :raises canrig.runtime.configfile.ConfigError: the configuration is invalid.
+    """
+    trace = Path(trace)
+    notes: list[str] = []
+    recorded = _recorded_metrics(trace, notes)
+    # a run interrupted before the controller's first frame records an empty trace, and says so
+    empty_ok = recorded is not None and recorded.get("interrupted") and recorded.get("trace", {}).get("frames") == 0
+    frames, order_note = bus_order(read_trace(trace, allow_empty=bool(empty_ok)))
+    if order_note:
+        notes.insert(0, order_note)
+    cfg = find_config(trace, Path(config) if config is not None else None)
+    resolved = resolve(cfg)
+    complete = False
+    if recorded is not None:
+        complete = recorded.get("trace", {}).get("frames") == len(frames)
+        if not complete:
+            notes.append(
+                f"{trace.parent / 'metrics.json'} counts {recorded.get('trace', {}).get('frames')} frames, "
+                f"the trace holds {len(frames)}: it is not the whole recorded run"
+            )
+        if recorded.get("trace_digest") and digest_frames(f.msg for f in frames) != recorded["trace_digest"]:
+            notes.append(
+                f"the trace's digest differs from trace_digest in {trace.parent / 'metrics.json'}: "
+                "the file was changed after it was recorded"
+            )
+
+    def run_with(overrides: dict[int, bool]) -> _Attempt:
+        return _attempt(
+            frames,
+            resolved,
+            recorded,
+            all_divergences=all_divergences,
+            complete=complete,
+            overrides=overrides,
+            progress=progress,
+        )
+
+    first = run_with({})
+    best, overrides, tries = _search(first, run_with) if not all_divergences else (first, {}, 0)
+    return _report(trace, cfg, resolved, recorded, frames, best, overrides, tries, notes, all_divergences)
+
+
+def _report(
+    trace: Path,
+    cfg: Path,
+    resolved: Resolved,
+    recorded: dict[str, Any] | None,
+    frames: list[TraceFrame],
+    att: _Attempt,
+    overrides: dict[int, bool],
+    tries: int,
+    notes: list[str],
+    all_divergences: bool,
+) -> ReplayReport:
+    bus, view, result, run = att.bus, att.view, att.result, resolved.run
+    realtime = run.mode == "realtime"
+    assumed = list(view.assumed)
+    planned = run.ticks
+    last = view.ticks[-1].k + 1 if view.ticks else 0
+    if realtime:
+        skipped = last - len(view.ticks)
+        assumed.append(
+            f"real time (the configuration's mode): {len(view.ticks)} ticks recorded of {last}, numbered by their "
+            f"SYNC counters ({skipped} skipped); overrun policy {resolved.controller.realtime.overrun}, late "
+            f"tolerance {resolved.controller.realtime.late_tolerance:g} periods (the configuration's)"
+        )
+        if att.normalized is not None:
+            assumed.append(
+                f"the trace's clock strays up to {1e3 * att.normalized.clock_spread_s:.3f} ms from the controller's "
+                "deadlines (its latest SYNC): the recorded overrun decisions are checked to that precision"
+            )
+    if att.normalized is not None:
+        n = att.normalized
+        assumed.append(
+            "feedback logged before its tick's command was on time unless the trace shows otherwise; "
+            f"ticks judged late (held): {len(n.held)}, undecidable from the time stamps: {len(n.ambiguous)}"
+        )
+    if tries:
+        flips = ", ".join(f"tick {k}: {'held' if v else 'fresh'}" for k, v in sorted(overrides.items()))
+        assumed.append(
+            f"{tries} more replays tried the other reading of ambiguous ticks"
+            + (f"; kept {flips}" if flips else "; none replayed further")
+        )
+    if not realtime and last != planned:
+        notes.append(
+            f"the trace holds {last} ticks, the configuration plans {planned}: the replay ran the trace's {last}"
+        )
+    stopped_early = bus.interrupt_emulated or bus.ended_at_tick is not None or bus.divergences
+    if realtime and recorded is None and last < planned and not stopped_early and not result.faults:
+        notes.append(
+            f"the recorded run ended after tick {last - 1}, the configuration plans {planned} ticks "
+            "(its last ticks skipped, or is --config not the run's?)"
+        )
+    sched = getattr(att.loop, "scheduler", None)
+    for k in getattr(sched, "unmatched", []):
+        notes.append(
+            f"after tick {k} the configuration's overrun policy could not have decided as the recorded run did "
+            "(a change of policy, tolerance or rate?)"
+        )
+    where = "during the start-up (before tick 0)" if bus.tick < 0 else f"during tick {bus.tick}"
     if bus.interrupt_emulated:
-        notes.append(f"the recorded run was interrupted (Ctrl-C) during tick {bus.tick} (metrics.json): the replay "
-                     "interrupted the controller at the same frame and compared its shut-down")
+        known = "metrics.json says so" if recorded is not None else "assumed: it stopped before its planned end"
+        notes.append(
+            f"the recorded run was interrupted (Ctrl-C) {where} ({known}): the replay interrupted the "
+            "controller at the same frame and compared its shut-down"
+        )
     elif recorded is not None and recorded.get("interrupted"):
-        notes.append(f"the recorded run was interrupted (Ctrl-C) after tick {bus.tick}, between two ticks "
-                     "(metrics.json): the replay ran to the same tick and compared its shut-down")
+        notes.append(
+            f"the recorded run was interrupted (Ctrl-C) after tick {bus.tick}, between two ticks "
+            "(metrics.json): the replay ran to the same tick and compared its shut-down"
+        )
+    if att.aborted:
+        notes.append(
+            f"the recorded run stopped after tick {bus.tick} on a fault from outside the controller "
+            "(metrics.json): the replay raised it at the same point and compared the safe stop"
+        )
     if bus.ended_at_tick is not None:
-        notes.append(f"the trace ends during tick {bus.ended_at_tick}, before the controller was done (a trace cut "
-                     "short?): what the controller did after its end was not compared")
+        notes.append(
+            f"the trace ends during tick {bus.ended_at_tick}, before the controller was done (a trace cut "
+            "short?): what the controller did after its end was not compared"
+        )
     if bus.pending_inputs() and not bus.stopped:
         notes.append(f"{bus.pending_inputs()} recorded inputs were never fed: the controller stopped before them")
-    faults = [f for f in result.faults if STOP_TAG not in str(f.get("detail", ""))]
+    faults = [f for f in result.faults if not (f.cause is not None and issubclass(f.cause, ReplayStopped))]
     return ReplayReport(
-        trace=trace, config=cfg, plant=resolved.run.plant, law=resolved.run.law, rate_hz=resolved.run.rate_hz,
-        frames_in_trace=len(frames), ticks_in_trace=bus.trace_ticks,
-        controller_frames_in_trace=bus.expected_total, inputs_in_trace=bus.inputs_total,
-        ticks_compared=bus.ticks_compared, frames_compared=bus.frames_compared,
-        frames_identical=bus.frames_identical, inputs_fed=bus.inputs_fed, divergences=bus.divergences,
-        unknown_ids=bus.unknown_ids, rejected=dict(result.frames_rejected), faults=faults, notes=notes,
-        interrupted=result.interrupted and not bus.interrupt_emulated, all_divergences=all_divergences,
+        trace=trace,
+        config=cfg,
+        plant=run.plant,
+        law=run.law,
+        mode=run.mode,
+        profile=run.profile,
+        rate_hz=run.rate_hz,
+        frames_in_trace=len(frames),
+        ticks_in_trace=len(view.ticks),
+        controller_frames_in_trace=bus.expected_total,
+        inputs_in_trace=bus.inputs_total,
+        ticks_compared=bus.ticks_compared,
+        frames_compared=bus.frames_compared,
+        frames_identical=bus.frames_identical,
+        inputs_fed=bus.inputs_fed,
+        divergences=bus.divergences,
+        unknown_ids=view.unknown_ids,
+        other_channels=view.other_channels,
+        rejected=dict(result.frames_rejected),
+        faults=faults,
+        notes=notes,
+        assumed=assumed,
+        checks=cross_check(recorded, result, att.loop) if realtime and not bus.divergences else [],
+        interrupted=result.interrupted and not bus.interrupt_emulated,
+        all_divergences=all_divergences,
+        ticks_before_first=sum(1 for t in view.ticks if att.first_tick is not None and t.k < att.first_tick),
     )

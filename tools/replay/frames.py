@@ -7,29 +7,39 @@ python-can's ``can.logger``) replay the same way as canrig's own.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from typing import Any
 
 import can
 
-from dbc import load_database
-from dbc.e2e import crc8
+from canrig.dbc import load_database
+from canrig.dbc.e2e import crc8
+from canrig.dbc.profiles import profile_database
 
-__all__ = ["CONTROLLER_NODE", "controller_ids", "sync_id", "is_controller_frame", "in_dbc", "message_name",
-           "frame_text", "signals_text",
-           "decode_signals", "same_frame"]
+__all__ = [
+    "CONTROLLER_NODE",
+    "controller_ids",
+    "decode_signals",
+    "frame_text",
+    "in_dbc",
+    "is_controller_frame",
+    "message_name",
+    "same_frame",
+    "signals_text",
+    "sync_id",
+]
 
 #: The DBC node name of the controller.
 CONTROLLER_NODE = "CONTROLLER"
 
 
-@lru_cache(maxsize=None)
+@cache
 def controller_ids() -> frozenset[int]:
     """Ids of every DBC message the controller sends (NMT, SYNC, commands, controlwords, heartbeat)."""
     return frozenset(m.frame_id for m in load_database().messages if CONTROLLER_NODE in m.senders)
 
 
-@lru_cache(maxsize=None)
+@cache
 def sync_id() -> int:
     """Id of the SYNC message: the ticks of a trace are counted by it."""
     return load_database().get_message_by_name("SYNC").frame_id
@@ -37,8 +47,12 @@ def sync_id() -> int:
 
 def is_controller_frame(msg: can.Message) -> bool:
     """A standard data frame with an id the controller sends (DBC sender ``CONTROLLER``)."""
-    return (not msg.is_error_frame and not msg.is_extended_id and not msg.is_remote_frame
-            and msg.arbitration_id in controller_ids())
+    return (
+        not msg.is_error_frame
+        and not msg.is_extended_id
+        and not msg.is_remote_frame
+        and msg.arbitration_id in controller_ids()
+    )
 
 
 def in_dbc(msg: can.Message) -> bool:
@@ -75,13 +89,19 @@ def frame_text(msg: can.Message) -> str:
     return f"{ident}#{'#0' if msg.is_fd else ''}{bytes(msg.data).hex().upper()}"
 
 
-def decode_signals(msg: can.Message) -> dict[str, Any] | str:
-    """The frame's signals by name (value tables applied, units appended), or why they cannot be
-    decoded. A ``crc`` signal is shown as ``ok`` or ``BAD`` against the contract's CRC-8."""
+@cache
+def _database(profile: str) -> Any:
+    return profile_database(profile)
+
+
+def decode_signals(msg: can.Message, profile: str = "canrig") -> dict[str, Any] | str:
+    """The frame's signals by name (value tables applied, units appended) in the DBC of bus
+    *profile*, or why they cannot be decoded. A ``crc`` signal is shown as ``ok`` or ``BAD``
+    against the contract's CRC-8."""
     if msg.is_error_frame or msg.is_extended_id or msg.is_remote_frame:
         return "no signals"
     try:
-        spec = load_database().get_message_by_frame_id(msg.arbitration_id)
+        spec = _database(profile).get_message_by_frame_id(msg.arbitration_id)
     except KeyError:
         return "not in the DBC"
     data = bytes(msg.data)
@@ -104,9 +124,9 @@ def decode_signals(msg: can.Message) -> dict[str, Any] | str:
     return out
 
 
-def signals_text(msg: can.Message) -> str:
+def signals_text(msg: can.Message, profile: str = "canrig") -> str:
     """:func:`decode_signals` on one line."""
-    sig = decode_signals(msg)
+    sig = decode_signals(msg, profile)
     if isinstance(sig, str):
         return f"({sig})"
     return "  ".join(f"{k}={v}" for k, v in sig.items())
@@ -114,6 +134,12 @@ def signals_text(msg: can.Message) -> str:
 
 def same_frame(a: can.Message, b: can.Message) -> bool:
     """Byte for byte the same frame: id (and its format), kind, DLC and data."""
-    return (a.arbitration_id == b.arbitration_id and a.is_extended_id == b.is_extended_id
-            and a.is_remote_frame == b.is_remote_frame and a.is_error_frame == b.is_error_frame
-            and a.is_fd == b.is_fd and a.dlc == b.dlc and bytes(a.data) == bytes(b.data))
+    return (
+        a.arbitration_id == b.arbitration_id
+        and a.is_extended_id == b.is_extended_id
+        and a.is_remote_frame == b.is_remote_frame
+        and a.is_error_frame == b.is_error_frame
+        and a.is_fd == b.is_fd
+        and a.dlc == b.dlc
+        and bytes(a.data) == bytes(b.data)
+    )

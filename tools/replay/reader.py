@@ -26,7 +26,9 @@ from typing import TextIO
 
 import can
 
-__all__ = ["TraceError", "TraceFrame", "read_trace", "READABLE_SUFFIXES"]
+from canrig.runtime.errors import CanrigError
+
+__all__ = ["READABLE_SUFFIXES", "TraceError", "TraceFrame", "read_trace", "read_trace_head"]
 
 #: Suffixes :func:`read_trace` understands (``.gz`` may follow every text format).
 READABLE_SUFFIXES = (".log", ".asc", ".csv", ".trc", ".blf")
@@ -37,16 +39,20 @@ _LINE = re.compile(r"^\((?P<ts>[^()\s]*)\)\s+(?P<ch>\S+)\s+(?P<frame>\S+)(?:\s+(
 _HEX = re.compile(r"^[0-9A-Fa-f]*$")
 
 
-class TraceError(ValueError):
+class TraceError(CanrigError, ValueError):
     """A trace that cannot be read: *file*, *line* (1-based; or a frame number for binary formats)
     and what was wrong. ``str()`` gives the one-line message ``FILE:LINE: what``."""
+
+    exit_code = 2
 
     def __init__(self, file: str | Path, line: int | None, what: str, *, unit: str = "line") -> None:
         self.file = str(file)
         self.line = line
         self.what = what
         self.unit = unit
-        where = self.file if line is None else (f"{self.file}:{line}" if unit == "line" else f"{self.file}: frame {line}")
+        where = (
+            self.file if line is None else (f"{self.file}:{line}" if unit == "line" else f"{self.file}: frame {line}")
+        )
         super().__init__(f"{where}: {what}")
 
 
@@ -76,7 +82,7 @@ def _suffix(path: Path) -> tuple[str, bool]:
 
 def _open_text(path: Path, compressed: bool) -> TextIO:
     if compressed:
-        return gzip.open(path, mode="rt", encoding="utf-8")  # type: ignore[return-value]
+        return gzip.open(path, mode="rt", encoding="utf-8")
     return open(path, encoding="utf-8")
 
 
@@ -133,10 +139,12 @@ def parse_candump_line(text: str) -> can.Message | None:
     if len(id_text) not in (3, 8) or not _HEX.match(id_text):
         raise ValueError(f"identifier {id_text!r} must be 3 (11-bit) or 8 (29-bit) hex digits")
     can_id = int(id_text, 16)
-    is_rx = None if m["dir"] is None else m["dir"].upper() == "R"
+    is_rx: bool | None = None if m["dir"] is None else m["dir"].upper() == "R"
     channel = m["ch"]
     if len(id_text) == 8 and can_id & _CAN_ERR_FLAG:
-        return can.Message(timestamp=ts, is_error_frame=True, channel=channel, is_rx=is_rx if is_rx is not None else True)
+        return can.Message(
+            timestamp=ts, is_error_frame=True, channel=channel, is_rx=is_rx if is_rx is not None else True
+        )
     if len(id_text) == 3 and can_id > 0x7FF:
         raise ValueError(f"identifier {id_text} exceeds the 11-bit range (0x7FF)")
     if len(id_text) == 8 and can_id > 0x1FFFFFFF:
@@ -164,9 +172,17 @@ def parse_candump_line(text: str) -> can.Message | None:
         raise ValueError(f"CAN FD frame of {len(data)} bytes (valid: {sorted(_FD_LENGTHS)})")
     if not is_fd and len(data) > 8:
         raise ValueError(f"{len(data)} data bytes: a classic CAN frame has at most 8")
-    return can.Message(timestamp=ts, arbitration_id=can_id, is_extended_id=len(id_text) == 8,
-                       is_remote_frame=remote, is_fd=is_fd, dlc=dlc if dlc is not None else len(data),
-                       data=data, channel=channel, is_rx=is_rx)
+    return can.Message(
+        timestamp=ts,
+        arbitration_id=can_id,
+        is_extended_id=len(id_text) == 8,
+        is_remote_frame=remote,
+        is_fd=is_fd,
+        dlc=dlc if dlc is not None else len(data),
+        data=data,
+        channel=channel,
+        is_rx=is_rx,  # type: ignore[arg-type]  # None: the log does not say (python-can accepts it)
+    )
 
 
 def _check(msg: can.Message) -> None:
@@ -175,7 +191,9 @@ def _check(msg: can.Message) -> None:
         return
     limit = 0x1FFFFFFF if msg.is_extended_id else 0x7FF
     if not 0 <= msg.arbitration_id <= limit:
-        raise ValueError(f"identifier 0x{msg.arbitration_id:X} outside the {29 if msg.is_extended_id else 11}-bit range")
+        raise ValueError(
+            f"identifier 0x{msg.arbitration_id:X} outside the {29 if msg.is_extended_id else 11}-bit range"
+        )
     n = len(msg.data)
     if msg.is_fd:
         if n not in _FD_LENGTHS:
@@ -203,8 +221,11 @@ def _candump(path: Path, compressed: bool) -> Iterator[TraceFrame]:
         except UnicodeDecodeError:
             raise TraceError(path, lines.line + 1, "not text (invalid UTF-8)") from None
         except (OSError, EOFError, zlib.error) as exc:
-            what = "the compressed file ends early (truncated?)" if isinstance(exc, EOFError) else \
-                f"cannot read the file: {type(exc).__name__}: {exc}"
+            what = (
+                "the compressed file ends early (truncated?)"
+                if isinstance(exc, EOFError)
+                else f"cannot read the file: {type(exc).__name__}: {exc}"
+            )
             raise TraceError(path, lines.line + 1, what) from None
 
 
@@ -219,12 +240,13 @@ def _python_can(path: Path, suffix: str, compressed: bool) -> Iterator[TraceFram
         size = path.stat().st_size
         if reader.file_size > size:
             reader.stop()
-            raise TraceError(path, None, f"truncated: the BLF header declares {reader.file_size} bytes, "
-                                         f"the file has {size}")
+            raise TraceError(
+                path, None, f"truncated: the BLF header declares {reader.file_size} bytes, the file has {size}"
+            )
     else:
         counter = _CountingLines(_open_text(path, compressed))
         cls = {".asc": can.ASCReader, ".csv": can.CSVReader, ".trc": can.TRCReader}[suffix]
-        reader, unit = cls(counter), "line"  # type: ignore[arg-type]
+        reader, unit = cls(counter), "line"
     n = 0
     try:
         for msg in reader:
@@ -239,23 +261,30 @@ def _python_can(path: Path, suffix: str, compressed: bool) -> Iterator[TraceFram
         raise
     except Exception as exc:  # noqa: BLE001 - third-party parsers raise anything on a broken file
         where = counter.line if counter is not None else n + 1
-        raise TraceError(path, where, f"cannot read the {suffix[1:]} trace: {type(exc).__name__}: {exc}",
-                         unit=unit) from None
+        raise TraceError(
+            path, where, f"cannot read the {suffix[1:]} trace: {type(exc).__name__}: {exc}", unit=unit
+        ) from None
     finally:
         reader.stop()
 
 
-def read_trace(path: str | Path) -> list[TraceFrame]:
+def read_trace(path: str | Path, *, allow_empty: bool = False) -> list[TraceFrame]:
     """Every frame of the trace at *path*, in recorded order.
 
+    :param allow_empty: a trace without frames is not an error (a run interrupted before the
+        controller's first frame records one).
     :raises TraceError: the file is missing, of an unknown format, empty, or has a line that is not
         a frame; the error names the file, the line (frame number for ``.blf``) and what was wrong.
     """
     path = Path(path)
     suffix, compressed = _suffix(path)
     if suffix not in READABLE_SUFFIXES:
-        raise TraceError(path, None, f"unknown trace format {''.join(path.suffixes) or '(no suffix)'!r} "
-                                     f"(readable: {', '.join(READABLE_SUFFIXES)}, text formats also as .gz)")
+        raise TraceError(
+            path,
+            None,
+            f"unknown trace format {''.join(path.suffixes) or '(no suffix)'!r} "
+            f"(readable: {', '.join(READABLE_SUFFIXES)}, text formats also as .gz)",
+        )
     if not path.is_file():
         raise TraceError(path, None, "trace file not found")
     frames_iter = _candump(path, compressed) if suffix == ".log" else _python_can(path, suffix, compressed)
@@ -265,6 +294,28 @@ def read_trace(path: str | Path) -> list[TraceFrame]:
         raise
     except (OSError, EOFError, zlib.error) as exc:
         raise TraceError(path, None, f"cannot read the file: {type(exc).__name__}: {exc}") from None
-    if not frames:
+    if not frames and not allow_empty:
         raise TraceError(path, None, "the trace holds no frames")
     return frames
+
+
+def read_trace_head(path: str | Path) -> TraceFrame:
+    """The first frame of the trace at *path* (to tell a trace from another file with its suffix).
+
+    :raises TraceError: as :func:`read_trace`, for what comes before the first frame.
+    """
+    path = Path(path)
+    suffix, compressed = _suffix(path)
+    if suffix not in READABLE_SUFFIXES or not path.is_file():
+        raise TraceError(path, None, "not a trace")
+    frames = _candump(path, compressed) if suffix == ".log" else _python_can(path, suffix, compressed)
+    try:
+        for frame in frames:
+            return frame
+    except (OSError, EOFError, zlib.error) as exc:
+        raise TraceError(path, None, f"cannot read the file: {type(exc).__name__}: {exc}") from None
+    finally:
+        close = getattr(frames, "close", None)
+        if close is not None:
+            close()
+    raise TraceError(path, None, "the trace holds no frames")

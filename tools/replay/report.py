@@ -7,20 +7,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tools.replay.bus import Divergence
-from tools.replay.frames import decode_signals, frame_text, message_name, signals_text
+from canrig.runtime.faults import Fault
+from canrig.tools.replay.bus import Divergence
+from canrig.tools.replay.frames import decode_signals, frame_text, message_name, signals_text
 
-__all__ = ["ReplayReport", "format_report", "report_json"]
+__all__ = ["EXACT_CHECKS", "ReplayReport", "cross_check", "difference_text", "format_report", "report_json"]
 
 
 @dataclass
 class ReplayReport:
-    """Everything :func:`tools.replay.engine.replay_trace` found."""
+    """Everything :func:`canrig.tools.replay.engine.replay_trace` found."""
 
     trace: Path
     config: Path
     plant: str
     law: str
+    mode: str
     rate_hz: float
     frames_in_trace: int
     ticks_in_trace: int
@@ -32,11 +34,20 @@ class ReplayReport:
     inputs_fed: int
     divergences: list[Divergence]
     unknown_ids: Counter = field(default_factory=Counter)
+    other_channels: Counter = field(default_factory=Counter)
     rejected: dict[str, int] = field(default_factory=dict)
-    faults: list[dict[str, Any]] = field(default_factory=list)
+    faults: list[Fault] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    #: What the replay assumed about the trace (how it was recorded, started, timed).
+    assumed: list[str] = field(default_factory=list)
+    #: ``(name, recorded, replayed)``: the recorded run's counts in metrics.json against the replay's.
+    checks: list[tuple[str, Any, Any]] = field(default_factory=list)
     interrupted: bool = False
     all_divergences: bool = False
+    #: Recorded ticks before the first divergence's tick.
+    ticks_before_first: int = 0
+    #: The run's bus profile (the DBC its frames are decoded with).
+    profile: str = "canrig"
 
     @property
     def identical(self) -> bool:
@@ -76,22 +87,46 @@ _KIND = {
 }
 
 
+def difference_text(d: Divergence, profile: str = "canrig") -> str:
+    """How the produced frame differs from the recorded one: ``in timing (...)`` or ``in values (...)``."""
+    if d.kind != "changed" or d.expected is None or d.produced is None:
+        return "in timing"
+    exp, got = d.expected.msg, d.produced
+    if d.aspect == "timing":
+        if exp.arbitration_id != got.arbitration_id:
+            return f"in timing (the controller sent {message_name(got)} here)"
+        a, b = decode_signals(exp, profile), decode_signals(got, profile)
+        key = "counter" if "counter" in a else "sync_counter"
+        if isinstance(a, dict) and isinstance(b, dict) and key in a and key in b:
+            return f"in timing (recorded {key} {a[key]}, produced {b[key]}: another tick)"
+        return "in timing"
+    a, b = decode_signals(exp, profile), decode_signals(got, profile)
+    if isinstance(a, dict) and isinstance(b, dict):
+        changed = [f"{k} {a[k]} -> {b.get(k)}" for k in a if k != "crc" and a[k] != b.get(k)]
+        if changed:
+            return "in values (" + ", ".join(changed) + ")"
+    return "in values"
+
+
 def _divergence_lines(report: ReplayReport, d: Divergence) -> list[str]:
     msg = d.expected.msg if d.expected is not None else d.produced
     name = message_name(msg) if msg is not None else "?"
     tick = d.expected_tick if d.kind in ("changed", "missing", "unproduced") else d.tick
-    head = f"{_tick_text(report, tick)}: {name} {_KIND[d.kind]}"
+    head = f"{_tick_text(report, tick)}: {name} {_KIND[d.kind]} {difference_text(d, report.profile)}"
     if d.kind == "unproduced":
         head += f" ({d.count} recorded controller frames left when the controller stopped, at its tick {d.tick})"
     elif d.kind == "changed" and d.expected_tick != d.tick:
         head += f" (the controller was at tick {d.tick})"
     lines = [head]
     if d.expected is not None:
-        lines.append(f"  recorded  {frame_text(d.expected.msg):<22} {signals_text(d.expected.msg)}  {_where(report, d)}")
+        lines.append(
+            f"  recorded  {frame_text(d.expected.msg):<22} {signals_text(d.expected.msg, report.profile)}  "
+            f"{_where(report, d)}"
+        )
     else:
         lines.append(f"  recorded  {'(nothing here)':<22}")
     if d.produced is not None:
-        lines.append(f"  produced  {frame_text(d.produced):<22} {signals_text(d.produced)}")
+        lines.append(f"  produced  {frame_text(d.produced):<22} {signals_text(d.produced, report.profile)}")
     else:
         lines.append(f"  produced  {'(nothing)':<22}")
     return lines
@@ -99,11 +134,15 @@ def _divergence_lines(report: ReplayReport, d: Divergence) -> list[str]:
 
 def format_report(report: ReplayReport) -> str:
     """The report as text (what ``canrig replay`` prints)."""
-    out = [f"replay of {report.trace} ({report.frames_in_trace} frames, {report.ticks_in_trace} ticks) "
-           f"with {report.config} ({report.plant} / {report.law}, {report.rate_hz:g} Hz)"]
-    compared = (f"{report.ticks_compared} ticks, {report.frames_compared} controller frames compared byte for byte "
-                f"({report.frames_identical} identical), {report.inputs_fed} of {report.inputs_in_trace} recorded "
-                f"inputs fed")
+    out = [
+        f"replay of {report.trace} ({report.frames_in_trace} frames, {report.ticks_in_trace} ticks) "
+        f"with {report.config} ({report.plant} / {report.law}, {report.mode}, {report.rate_hz:g} Hz)"
+    ]
+    compared = (
+        f"{report.ticks_compared} ticks, {report.frames_compared} controller frames compared byte for byte "
+        f"({report.frames_identical} identical), {report.inputs_fed} of {report.inputs_in_trace} recorded "
+        f"inputs fed"
+    )
     if report.interrupted:
         out.append(f"INTERRUPTED (Ctrl-C) after {compared}")
     elif report.identical:
@@ -112,34 +151,60 @@ def format_report(report: ReplayReport) -> str:
         d = report.divergences[0]
         out.append("DIVERGED at " + _divergence_lines(report, d)[0])
         out.extend(_divergence_lines(report, d)[1:])
-        first = d.expected_tick if d.expected_tick is not None else d.tick
-        out.append(f"identical before it: {max(first, 0)} ticks, {report.frames_identical} controller frames; "
-                   f"{report.inputs_fed} recorded inputs fed")
+        out.append(
+            f"identical before it: {report.ticks_before_first} ticks, {report.frames_identical} controller "
+            f"frames; {report.inputs_fed} recorded inputs fed"
+        )
     else:
         kinds = Counter(d.kind for d in report.divergences)
         ticks = [d.expected_tick if d.expected_tick is not None else d.tick for d in report.divergences]
-        out.append(f"DIVERGED: {len(report.divergences)} divergences ("
-                   + ", ".join(f"{k} {v}" for k, v in sorted(kinds.items()))
-                   + f") from tick {min(ticks)} to tick {max(ticks)}")
+        out.append(
+            f"DIVERGED: {len(report.divergences)} divergences ("
+            + ", ".join(f"{k} {v}" for k, v in sorted(kinds.items()))
+            + f") from tick {min(ticks)} to tick {max(ticks)}"
+        )
         for n, d in enumerate(report.divergences, 1):
             lines = _divergence_lines(report, d)
             out.append(f"{n}. {lines[0]}")
             out.extend(lines[1:])
         out.append(f"in all: {compared}")
     if report.unknown_ids:
-        out.append("frames with ids not in the DBC, fed to the controller (which ignores them): "
-                   + ", ".join(f"{k} x{v}" for k, v in sorted(report.unknown_ids.items())))
+        out.append(
+            "frames with ids not in the DBC (other nodes), counted and not fed: "
+            + ", ".join(f"{k} x{v}" for k, v in sorted(report.unknown_ids.items()))
+        )
+    if report.other_channels:
+        out.append(
+            "frames on other channels, counted and not fed: "
+            + ", ".join(f"{k} x{v}" for k, v in sorted(report.other_channels.items()))
+        )
     if report.rejected:
-        out.append("frames the controller rejected: " + ", ".join(f"{k} {v}" for k, v in sorted(report.rejected.items())))
+        out.append(
+            "frames the controller rejected: " + ", ".join(f"{k} {v}" for k, v in sorted(report.rejected.items()))
+        )
     for f in report.faults:
-        out.append(f"controller fault during replay: {f['reason']} at tick {f.get('tick')}: {f.get('detail', '')}")
+        out.append(f"controller fault during replay: {f.reason} at tick {f.tick}: {f.detail}")
+    if report.checks:
+        exact = [f"{k} {a}{' = ' if a == b else ' != '}{b}" for k, a, b in report.checks if k in EXACT_CHECKS]
+        approx = [f"{k} {a} ~ {b}" for k, a, b in report.checks if k not in EXACT_CHECKS]
+        out.append(
+            "metrics.json against the replay: "
+            + ", ".join(exact)
+            + ("; from time stamps: " + ", ".join(approx) if approx else "")
+        )
     for note in report.notes:
         out.append(f"note: {note}")
+    for line in report.assumed:
+        out.append(f"assumed: {line}")
     return "\n".join(out)
 
 
 def _frame_json(report: ReplayReport, msg: Any, line: int | None = None) -> dict[str, Any]:
-    out: dict[str, Any] = {"frame": frame_text(msg), "message": message_name(msg), "signals": decode_signals(msg)}
+    out: dict[str, Any] = {
+        "frame": frame_text(msg),
+        "message": message_name(msg),
+        "signals": decode_signals(msg, report.profile),
+    }
     if line is not None:
         out["line"] = line
         out["timestamp"] = msg.timestamp
@@ -151,16 +216,20 @@ def report_json(report: ReplayReport) -> dict[str, Any]:
     divs = []
     for d in report.divergences:
         tick = d.expected_tick if d.expected_tick is not None else d.tick
-        divs.append({
-            "kind": d.kind,
-            "tick": tick,
-            "t_s": report.time_of(tick),
-            "controller_tick": d.tick,
-            "message": message_name(d.expected.msg if d.expected is not None else d.produced),
-            "expected": None if d.expected is None else _frame_json(report, d.expected.msg, d.expected.line),
-            "produced": None if d.produced is None else _frame_json(report, d.produced),
-            "count": d.count,
-        })
+        divs.append(
+            {
+                "kind": d.kind,
+                "aspect": d.aspect,
+                "difference": difference_text(d, report.profile),
+                "tick": tick,
+                "t_s": report.time_of(tick),
+                "controller_tick": d.tick,
+                "message": message_name(d.expected.msg if d.expected is not None else d.produced),  # type: ignore[arg-type]  # one of the two is set
+                "expected": None if d.expected is None else _frame_json(report, d.expected.msg, d.expected.line),
+                "produced": None if d.produced is None else _frame_json(report, d.produced),
+                "count": d.count,
+            }
+        )
     return {
         "trace": str(report.trace),
         "config": str(report.config),
@@ -177,9 +246,41 @@ def report_json(report: ReplayReport) -> dict[str, Any]:
         "frames_compared": report.frames_compared,
         "frames_identical": report.frames_identical,
         "inputs_fed": report.inputs_fed,
+        "mode": report.mode,
         "unknown_ids": dict(sorted(report.unknown_ids.items())),
+        "other_channels": dict(sorted(report.other_channels.items())),
+        "assumed": report.assumed,
+        "checks": [{"name": k, "recorded": a, "replayed": b} for k, a, b in report.checks],
         "rejected": dict(sorted(report.rejected.items())),
-        "faults": report.faults,
+        "faults": [f.to_json() for f in report.faults],
         "notes": report.notes,
         "divergences": divs,
     }
+
+
+#: The checks that follow from what the trace holds: equal whenever the replay is identical.
+EXACT_CHECKS = frozenset(("ticks", "skipped_ticks", "missed_feedback", "held_ticks", "deadline_misses"))
+
+
+def cross_check(recorded: dict[str, Any] | None, result: Any, loop: Any) -> list[tuple[str, Any, Any]]:
+    """The recorded real-time run's counts (metrics.json) against the replayed loop's.
+
+    ``skipped_ticks``, ``missed_feedback``, ``held_ticks``, ``deadline_misses`` and ``ticks`` are
+    decided by what the trace holds and must agree; ``late_starts`` is decided on a time chosen in a
+    window of the trace and may count fewer; ``late_commands_sent`` is counted from the commands'
+    time stamps (the loop counts on a clock read just after them) and may count fewer.
+    """
+    if recorded is None:
+        return []
+    stats = recorded.get("loop") or {}
+    replayed_loop = result.loop or {}
+    pairs = [
+        ("ticks", recorded.get("ticks"), result.ticks),
+        ("skipped_ticks", stats.get("skipped_ticks"), replayed_loop.get("skipped_ticks")),
+        ("missed_feedback", stats.get("missed_feedback"), replayed_loop.get("missed_feedback")),
+        ("held_ticks", recorded.get("held_ticks"), result.held_ticks),
+        ("deadline_misses", recorded.get("deadline_misses"), result.deadline_misses),
+        ("late_starts", stats.get("late_starts"), getattr(getattr(loop, "scheduler", None), "late_starts", None)),
+        ("late_commands_sent", stats.get("late_commands_sent"), getattr(loop, "late_commands_in_trace", None)),
+    ]
+    return [(k, a, b) for k, a, b in pairs if a is not None and b is not None]

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SeaRow", "ArmRow", "sea_row", "arm_row", "residual_after", "rise_time"]
+__all__ = ["ArmRow", "SeaRow", "arm_row", "residual_after", "rise_time", "sea_row"]
 
 #: Residual windows start here for every SEA run (the end of paper A's shaped motion).
 COMPARE_FROM_S = 1.6
@@ -49,13 +49,18 @@ def sea_row(law: str, s: Mapping[str, np.ndarray], metrics: Mapping[str, Any]) -
     tail = s["t_s"] >= s["t_s"][-1] - 0.5 + 1e-12
     res_own = j["residual_pp_rad"]
     return SeaRow(
-        law=law, rise_time_s=rise_time(s, j["target_rad"]), settling_time_s=j["settling_time_s"],
-        overshoot_deg=math.degrees(j["overshoot_rad"]), motion_end_s=j["motion_end_s"],
+        law=law,
+        rise_time_s=rise_time(s, j["target_rad"]),
+        settling_time_s=j["settling_time_s"],
+        overshoot_deg=math.degrees(j["overshoot_rad"]),
+        motion_end_s=j["motion_end_s"],
         residual_own_deg=None if res_own is None else math.degrees(res_own),
         residual_1p6_deg=math.degrees(residual_after(s)),
         final_twist_deg=math.degrees(float(np.mean((s["theta_rad"] - s["q_rad"])[tail]))),
-        steady_state_error_deg=math.degrees(j["steady_state_error_rad"]), peak_torque_nm=j["peak_torque_nm"],
-        limit_hit=j["limit_hit"])
+        steady_state_error_deg=math.degrees(j["steady_state_error_rad"]),
+        peak_torque_nm=j["peak_torque_nm"],
+        limit_hit=j["limit_hit"],
+    )
 
 
 @dataclass(frozen=True)
@@ -77,9 +82,10 @@ class ArmRow:
     limit_hit: bool
 
 
-def arm_row(law: str, joint: int, s: Mapping[str, np.ndarray], metrics: Mapping[str, Any],
-            printed_bound_nm: float | None) -> ArmRow:
-    """Numbers of one joint of one arm run; *start_demand_nm* is the largest |demand| in 0.1 s."""
+def arm_row(
+    law: str, joint: int, s: Mapping[str, np.ndarray], metrics: Mapping[str, Any], printed_bound_nm: float | None
+) -> ArmRow:
+    """Numbers of one joint of one arm run; *start_demand_nm* is the largest ``|demand|`` in 0.1 s."""
     j = metrics["joints"][joint - 1]
     first = s["t_s"] < 0.1
 
@@ -87,9 +93,17 @@ def arm_row(law: str, joint: int, s: Mapping[str, np.ndarray], metrics: Mapping[
         return None if x is None else math.degrees(x)
 
     return ArmRow(
-        law=law, joint=joint, settling_time_s=j["settling_time_s"], overshoot_deg=math.degrees(j["overshoot_rad"]),
+        law=law,
+        joint=joint,
+        settling_time_s=j["settling_time_s"],
+        overshoot_deg=math.degrees(j["overshoot_rad"]),
         rms_error_after_2s_deg=deg(j["rms_error_after_2s_rad"]),
         max_error_after_2s_deg=deg(j["max_error_after_2s_rad"]),
         start_demand_nm=float(np.max(np.abs(s[f"tau{joint}_demand_nm"][first]))),
-        peak_demand_nm=j["peak_demand_nm"], peak_torque_nm=j["peak_torque_nm"], limit_nm=j["torque_limit_nm"],
-        bound_nm=j["torque_bound_nm"], printed_bound_nm=printed_bound_nm, limit_hit=j["limit_hit"])
+        peak_demand_nm=j["peak_demand_nm"],
+        peak_torque_nm=j["peak_torque_nm"],
+        limit_nm=j["torque_limit_nm"],
+        bound_nm=j["torque_bound_nm"],
+        printed_bound_nm=printed_bound_nm,
+        limit_hit=j["limit_hit"],
+    )

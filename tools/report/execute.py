@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from tools.report.plan import RunSpec
+from canrig.tools.report.plan import RunSpec
 
 __all__ = ["RunRecord", "execute", "load_samples"]
 
@@ -38,8 +38,8 @@ def _run_one(spec: RunSpec, out_dir: str) -> tuple[dict[str, Any], int, float]:
     """Worker: resolve the spec's configuration and run it (importable, so it pickles)."""
     import tomli_w
 
-    from tools import session
-    from tools.runconfig import resolve
+    from canrig.tools import session
+    from canrig.tools.runconfig import resolve
 
     t0 = time.monotonic()
     fd, path = tempfile.mkstemp(suffix=".toml", prefix="canrig-report-")
@@ -56,8 +56,9 @@ def _say(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
-def execute(specs: Sequence[RunSpec], root: Path, *, workers: int = 2,
-            progress: Callable[[str], None] | None = _say) -> dict[str, RunRecord]:
+def execute(
+    specs: Sequence[RunSpec], root: Path, *, workers: int = 2, progress: Callable[[str], None] | None = _say
+) -> dict[str, RunRecord]:
     """Run every spec into ``root/<name>/``; returns the records by name, in plan order.
 
     :param workers: parallel processes (1: run in this process).
@@ -72,8 +73,10 @@ def execute(specs: Sequence[RunSpec], root: Path, *, workers: int = 2,
         done[spec.name] = RunRecord(spec, root / spec.name, metrics, code, elapsed)
         if progress is not None:
             status = "ok" if code == 0 else f"exit {code}"
-            progress(f"[{len(done):>2}/{total}] {spec.name:<28} {elapsed:5.1f} s  {status}"
-                     f"   (total {time.monotonic() - t0:5.1f} s)")
+            progress(
+                f"[{len(done):>2}/{total}] {spec.name:<28} {elapsed:5.1f} s  {status}"
+                f"   (total {time.monotonic() - t0:5.1f} s)"
+            )
 
     if workers <= 1:
         for spec in specs:

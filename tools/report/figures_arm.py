@@ -8,10 +8,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-__all__ = ["LABELS", "tracking_figure", "error_figure", "torque_figure"]
+__all__ = ["LABELS", "error_figure", "torque_figure", "tracking_figure"]
 
 LABELS = {"atan": "atan (eq. 20, proposed)", "tanh": "tanh (eq. 22, [10])", "linear": "linear (eq. 21, [3])"}
 _STYLE = {"atan": "-", "tanh": "--", "linear": ":"}
@@ -37,8 +37,9 @@ def tracking_figure(path: Path, s: Mapping[str, np.ndarray], joint: int, number:
     return _save(fig, path)
 
 
-def error_figure(path: Path, samples: Mapping[str, Mapping[str, np.ndarray]], order: Sequence[str], joint: int,
-                 number: int) -> Path:
+def error_figure(
+    path: Path, samples: Mapping[str, Mapping[str, np.ndarray]], order: Sequence[str], joint: int, number: int
+) -> Path:
     """Figs. 4-5: tracking error of one joint for every law (full run and the first 3 s)."""
     fig, (ax, bx) = plt.subplots(2, 1, figsize=(8, 6.5))
     for law in order:
@@ -57,8 +58,15 @@ def error_figure(path: Path, samples: Mapping[str, Mapping[str, np.ndarray]], or
     return _save(fig, path)
 
 
-def torque_figure(path: Path, samples: Mapping[str, Mapping[str, np.ndarray]], order: Sequence[str], joint: int,
-                  number: int, limit_nm: float, bounds: Mapping[str, float | None]) -> Path:
+def torque_figure(
+    path: Path,
+    samples: Mapping[str, Mapping[str, np.ndarray]],
+    order: Sequence[str],
+    joint: int,
+    number: int,
+    limit_nm: float,
+    bounds: Mapping[str, float | None],
+) -> Path:
     """Figs. 6-7: what each law asked of one joint (demand, before the limiter), with the drive
     limit and each saturated law's a-priori bound; the lower panel zooms on the first 50 ms."""
     fig, (ax, bx) = plt.subplots(2, 1, figsize=(8, 6.5))
@@ -70,8 +78,14 @@ def torque_figure(path: Path, samples: Mapping[str, Mapping[str, np.ndarray]], o
         bx.plot(s["t_s"][early], d[early], _STYLE.get(law, "-"), label=LABELS.get(law, law))
         c = s[f"tau{joint}_cmd_nm"]
         if np.any(np.abs(c - d) > 1e-9):
-            bx.plot(s["t_s"][early], c[early], _STYLE.get(law, "-"), lw=2.5, alpha=0.4,
-                    label=f"{law}: command after the limiter")
+            bx.plot(
+                s["t_s"][early],
+                c[early],
+                _STYLE.get(law, "-"),
+                lw=2.5,
+                alpha=0.4,
+                label=f"{law}: command after the limiter",
+            )
     for a in (ax, bx):
         for sign in (1, -1):
             a.axhline(sign * limit_nm, color="r", lw=0.8, ls="--")
@@ -81,8 +95,10 @@ def torque_figure(path: Path, samples: Mapping[str, Mapping[str, np.ndarray]], o
                 a.axhline(b, color="grey", lw=0.6, ls=":", label=label)
         a.set_ylabel("Nm")
         a.grid(True, alpha=0.3)
-    ax.set_title(f"Fig. {number}: joint {joint} torque demand (red: drive limit {limit_nm:g} Nm; "
-                 "grey: a-priori bounds)", fontsize=10)
+    ax.set_title(
+        f"Fig. {number}: joint {joint} torque demand (red: drive limit {limit_nm:g} Nm; grey: a-priori bounds)",
+        fontsize=10,
+    )
     bx.set_xlabel("time (s)")
     bx.legend(fontsize=8)
     return _save(fig, path)

@@ -6,11 +6,11 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from tools.report.analysis import ArmRow, SeaRow
-from tools.report.figures_arm import LABELS as ARM_LABELS
-from tools.report.figures_sea import LABELS as SEA_LABELS
+from canrig.tools.report.analysis import ArmRow, SeaRow
+from canrig.tools.report.figures_arm import LABELS as ARM_LABELS
+from canrig.tools.report.figures_sea import LABELS as SEA_LABELS
 
-__all__ = ["Claim", "table", "render"]
+__all__ = ["Claim", "render", "table"]
 
 
 @dataclass(frozen=True)
@@ -35,45 +35,117 @@ def table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 def sea_table(rows: Sequence[SeaRow]) -> str:
     return table(
-        ["controller", "rise 90 % (s)", "settling ±0.5° (s)", "overshoot (°)", "motion end (s)",
-         "residual after motion end (° pp)", "residual after 1.6 s (° pp)", "final twist θ−q (°)",
-         "ss error (°)", "peak torque (Nm)"],
-        [[SEA_LABELS.get(r.law, r.law) + f" `{r.law}`", _f(r.rise_time_s), _f(r.settling_time_s), _f(r.overshoot_deg),
-          _f(r.motion_end_s, ".3f"), _f(r.residual_own_deg), _f(r.residual_1p6_deg), _f(r.final_twist_deg),
-          _f(r.steady_state_error_deg), _f(r.peak_torque_nm, ".2f") + (" (limit hit)" if r.limit_hit else "")]
-         for r in rows])
+        [
+            "controller",
+            "rise 90 % (s)",
+            "settling ±0.5° (s)",
+            "overshoot (°)",
+            "motion end (s)",
+            "residual after motion end (° pp)",
+            "residual after 1.6 s (° pp)",
+            "final twist θ−q (°)",
+            "ss error (°)",
+            "peak torque (Nm)",
+        ],
+        [
+            [
+                SEA_LABELS.get(r.law, r.law) + f" `{r.law}`",
+                _f(r.rise_time_s),
+                _f(r.settling_time_s),
+                _f(r.overshoot_deg),
+                _f(r.motion_end_s, ".3f"),
+                _f(r.residual_own_deg),
+                _f(r.residual_1p6_deg),
+                _f(r.final_twist_deg),
+                _f(r.steady_state_error_deg),
+                _f(r.peak_torque_nm, ".2f") + (" (limit hit)" if r.limit_hit else ""),
+            ]
+            for r in rows
+        ],
+    )
 
 
 def arm_table(rows: Sequence[ArmRow]) -> str:
     return table(
-        ["law", "joint", "settling ±0.5° (s)", "overshoot (°)", "RMS error after 2 s (°)", "max error after 2 s (°)",
-         "max demand in 0.1 s (Nm)", "peak demand (Nm)", "peak command (Nm)", "limit (Nm)", "limit hit"],
-        [[ARM_LABELS.get(r.law, r.law) + f" `{r.law}`", str(r.joint), _f(r.settling_time_s), _f(r.overshoot_deg),
-          _f(r.rms_error_after_2s_deg, ".4f"), _f(r.max_error_after_2s_deg, ".4f"), _f(r.start_demand_nm, ".2f"),
-          _f(r.peak_demand_nm, ".2f"), _f(r.peak_torque_nm, ".2f"), _f(r.limit_nm, "g"),
-          "yes" if r.limit_hit else "no"] for r in rows])
+        [
+            "law",
+            "joint",
+            "settling ±0.5° (s)",
+            "overshoot (°)",
+            "RMS error after 2 s (°)",
+            "max error after 2 s (°)",
+            "max demand in 0.1 s (Nm)",
+            "peak demand (Nm)",
+            "peak command (Nm)",
+            "limit (Nm)",
+            "limit hit",
+        ],
+        [
+            [
+                ARM_LABELS.get(r.law, r.law) + f" `{r.law}`",
+                str(r.joint),
+                _f(r.settling_time_s),
+                _f(r.overshoot_deg),
+                _f(r.rms_error_after_2s_deg, ".4f"),
+                _f(r.max_error_after_2s_deg, ".4f"),
+                _f(r.start_demand_nm, ".2f"),
+                _f(r.peak_demand_nm, ".2f"),
+                _f(r.peak_torque_nm, ".2f"),
+                _f(r.limit_nm, "g"),
+                "yes" if r.limit_hit else "no",
+            ]
+            for r in rows
+        ],
+    )
 
 
 def bound_table(rows: Sequence[ArmRow]) -> str:
-    return table(
-        ["law", "joint", "eq. 4 pointwise (Nm)", "eq. 4 as printed (Nm)", "limit (Nm)", "peak demand (Nm)",
-         "start allowed (pointwise / printed)"],
-        [[f"`{r.law}`", str(r.joint), _f(r.bound_nm, ".2f"), _f(r.printed_bound_nm, ".2f"), _f(r.limit_nm, "g"),
-          _f(r.peak_demand_nm, ".2f"),
-          f"{'yes' if r.bound_nm <= r.limit_nm else 'refused'} / "
-          f"{'yes' if (r.printed_bound_nm or 0) <= r.limit_nm else 'refused'}"]
-         for r in rows if r.bound_nm is not None]) + "\n\nThe linear law has no bound (its feedback is not saturated)."
+    return (
+        table(
+            [
+                "law",
+                "joint",
+                "eq. 4 pointwise (Nm)",
+                "eq. 4 as printed (Nm)",
+                "limit (Nm)",
+                "peak demand (Nm)",
+                "start allowed (pointwise / printed)",
+            ],
+            [
+                [
+                    f"`{r.law}`",
+                    str(r.joint),
+                    _f(r.bound_nm, ".2f"),
+                    _f(r.printed_bound_nm, ".2f"),
+                    _f(r.limit_nm, "g"),
+                    _f(r.peak_demand_nm, ".2f"),
+                    f"{'yes' if r.bound_nm <= r.limit_nm else 'refused'} / "
+                    f"{'yes' if (r.printed_bound_nm or 0) <= r.limit_nm else 'refused'}",
+                ]
+                for r in rows
+                if r.bound_nm is not None
+            ],
+        )
+        + "\n\nThe linear law has no bound (its feedback is not saturated)."
+    )
 
 
-def sweep_table(shifts: Sequence[float], omegas: Sequence[float], inertias: Sequence[float],
-                residual_deg: Mapping[str, Sequence[float]]) -> str:
+def sweep_table(
+    shifts: Sequence[float],
+    omegas: Sequence[float],
+    inertias: Sequence[float],
+    residual_deg: Mapping[str, Sequence[float]],
+) -> str:
     laws = list(residual_deg)
     rows = []
     for i, s in enumerate(shifts):
         vals = {law: residual_deg[law][i] for law in laws}
-        best = min(vals, key=vals.get)
-        rows.append([f"{100 * s:+.0f} %", f"{omegas[i]:.2f}", f"{inertias[i]:.4f}"]
-                    + [f"{vals[law]:.3f}" for law in laws] + [f"`{best}`"])
+        best = min(vals, key=lambda law: vals[law])
+        rows.append(
+            [f"{100 * s:+.0f} %", f"{omegas[i]:.2f}", f"{inertias[i]:.4f}"]
+            + [f"{vals[law]:.3f}" for law in laws]
+            + [f"`{best}`"]
+        )
     return table(["shift", "link ω (rad/s)", "M (kg m²)"] + [f"`{law}` (° pp)" for law in laws] + ["least"], rows)
 
 
@@ -85,9 +157,12 @@ def _claims(claims: Sequence[Claim]) -> str:
 
 
 def render(*, ctx: Mapping[str, Any]) -> str:
-    """The whole report; *ctx* carries every number and file name (see :mod:`tools.report`)."""
+    """The whole report; *ctx* carries every number and file name (see :mod:`canrig.tools.report`)."""
     f = ctx["figures"]
-    img = lambda key, alt: f"![{alt}]({f[key]})"  # noqa: E731
+
+    def img(key: str, alt: str) -> str:
+        return f"![{alt}]({f[key]})"
+
     parts = [
         "# canrig report: both papers' comparisons on our rig",
         "",
@@ -103,13 +178,19 @@ def render(*, ctx: Mapping[str, Any]) -> str:
         "## Paper A (Yin et al. 2018): SEA, FIR-DF planner + RISE against PD-type regulators and ZVDD",
         "",
         f"{ctx['sea_duration_s']:g} s per run. Residuals are peak-to-peak of the link position q; "
-        "\"after 1.6 s\" uses the same window for every controller (1.6 s = end of the FIR-DF motion; the "
+        '"after 1.6 s" uses the same window for every controller (1.6 s = end of the FIR-DF motion; the '
         "set-point regulators plan no motion, so their motion end is taken as 1.6 s too). "
         f"Gear friction in every SEA run (it decides how long the PD-type regulators ring): {ctx['friction']}.",
         "",
         sea_table(ctx["sea_rows"]),
         "",
-        img("fig7", "Fig. 7"), "", img("fig8", "Fig. 8"), "", img("fig9", "Fig. 9"), "", img("fig11", "Fig. 11"),
+        img("fig7", "Fig. 7"),
+        "",
+        img("fig8", "Fig. 8"),
+        "",
+        img("fig9", "Fig. 9"),
+        "",
+        img("fig11", "Fig. 11"),
         "",
         "### Robustness sweep (the paper only claims it)",
         "",
@@ -119,6 +200,7 @@ def render(*, ctx: Mapping[str, Any]) -> str:
         "",
         img("sweep", "Robustness sweep"),
         "",
+        *ctx.get("identify_section", []),
         "### Paper A's claims against our rig",
         "",
         _claims(ctx["sea_claims"]),
@@ -128,7 +210,8 @@ def render(*, ctx: Mapping[str, Any]) -> str:
         f"{ctx['arm_duration_s']:g} s per run, positions only (17-bit joint encoders), pseudo-velocity filter "
         "mu = 500 discretised exactly (zero-order hold on e), r(0) = 0; the arm starts at rest at q = 0, so the "
         "initial errors are 5° and 10°. **Every arm number and figure includes the one-period (1 ms) command "
-        "delay of the sampled loop** (SPEC §2: a command acts from the next SYNC). Tracking joints have no set "
+        "delay of the sampled loop** (docs/timing.md, 'One tick': a command acts from the next SYNC). "
+        "Tracking joints have no set "
         "point: settling time is the last entry of the tracking error into ±0.5°, overshoot the largest error "
         "of the opposite sign to the initial one.",
         "",

@@ -1,6 +1,6 @@
 """What ``canrig report`` runs: every law on its plant, plus paper A's robustness sweep.
 
-Every run is a normal lockstep run through :func:`tools.session.run` (real frames over a fresh
+Every run is a normal lockstep run through :func:`canrig.tools.session.run` (real frames over a fresh
 virtual bus), with its own run folder under ``DIR/runs/<name>/``.
 """
 
@@ -10,10 +10,19 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from rig_sim.plants.sea import SeaParams
+from canrig.rig_sim.plants.sea import SeaParams
 
-__all__ = ["RunSpec", "SEA_ORDER", "ARM_ORDER", "SWEEP_LAWS", "SWEEP_SHIFTS", "nominal_link_frequency",
-           "inertia_for_shift", "build_plan", "sweep_run_name"]
+__all__ = [
+    "ARM_ORDER",
+    "SEA_ORDER",
+    "SWEEP_LAWS",
+    "SWEEP_SHIFTS",
+    "RunSpec",
+    "build_plan",
+    "inertia_for_shift",
+    "nominal_link_frequency",
+    "sweep_run_name",
+]
 
 #: Paper A's controllers (Fig. 8) in the order the figures list them, plus our unshaped `rise`.
 SEA_ORDER = ("sgc", "ogc", "esc", "rise-zvdd", "rise-fir", "rise")
@@ -70,8 +79,16 @@ def build_plan(sweep: bool = True) -> list[RunSpec]:
                 continue
             m = inertia_for_shift(shift)
             for law in SWEEP_LAWS:
-                runs.append(RunSpec(f"sweep-{law}-{round(shift * 100):+d}pct", "sea", law, SEA_DURATION_S,
-                                    rig={"link_inertia_kg_m2": m}, shift=shift))
+                runs.append(
+                    RunSpec(
+                        f"sweep-{law}-{round(shift * 100):+d}pct",
+                        "sea",
+                        law,
+                        SEA_DURATION_S,
+                        rig={"link_inertia_kg_m2": m},
+                        shift=shift,
+                    )
+                )
     return runs
 
 

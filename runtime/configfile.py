@@ -18,18 +18,22 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
-__all__ = ["ConfigError", "ParamError", "read_toml", "bind", "locate", "to_table", "require"]
+from canrig.runtime.errors import CanrigError
+
+__all__ = ["ConfigError", "ParamError", "bind", "locate", "read_toml", "require", "to_table"]
 
 T = TypeVar("T")
 
 
-class ParamError(ValueError):
+class ParamError(CanrigError, ValueError):
     """A parameter value breaks a condition; raised by parameter dataclasses.
 
     :param key: the field name.
     :param value: the offending value.
     :param condition: what would be valid, e.g. ``"must be > 0.5 (eq. 32 of Yin 2018)"``.
     """
+
+    exit_code = 2
 
     def __init__(self, key: str, value: object, condition: str) -> None:
         super().__init__(f"{key} = {value!r}: {condition}")
@@ -44,11 +48,13 @@ def require(ok: bool, key: str, value: object, condition: str) -> None:
         raise ParamError(key, value, condition)
 
 
-class ConfigError(ValueError):
+class ConfigError(CanrigError, ValueError):
     """A configuration file or value is invalid.
 
     The string form is one line: ``file:line: key = value: what would be valid``.
     """
+
+    exit_code = 2
 
     def __init__(
         self,
@@ -186,21 +192,25 @@ def bind(
     """
     table = dict(table or {})
     hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]  # T is a dataclass
     kwargs: dict[str, Any] = {}
     for key, value in table.items():
         if key not in fields:
             valid = ", ".join(sorted(fields)) or "(none)"
             raise ConfigError(
                 f"unknown key {name}.{key} (valid keys of [{name}]: {valid})",
-                file=file, line=locate(source, name, key), key=f"{name}.{key}",
+                file=file,
+                line=locate(source, name, key),
+                key=f"{name}.{key}",
             )
         hint = hints[key]
         ok, conv = _type_ok(value, hint)
         if not ok:
             raise ConfigError(
                 f"{name}.{key} = {value!r}: must be {_type_name(hint)}",
-                file=file, line=locate(source, name, key), key=f"{name}.{key}",
+                file=file,
+                line=locate(source, name, key),
+                key=f"{name}.{key}",
             )
         kwargs[key] = conv
     try:

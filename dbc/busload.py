@@ -8,7 +8,7 @@ Burns, Bril, Lukkien, "Controller Area Network (CAN) schedulability analysis: re
 and revised", Real-Time Systems 35, 2007: the transmission time C_m with g = 34). So 65 bits
 for DLC 1, 135 for DLC 8.
 
-The schedule comes from the DBC (:mod:`dbc.schedule`: which messages a plant's bus carries, and
+The schedule comes from the DBC (:mod:`canrig.dbc.schedule`: which messages a plant's bus carries, and
 every how many SYNCs), optionally overridden by a configuration (the rig's ``status_every`` and
 ``heartbeat_every``, the controller's ``heartbeat_every``). Event frames (NMT, EMCY, controlword,
 a status sent because the statusword changed) are left out: they occur at start-up, shut-down
@@ -23,9 +23,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from dbc.schedule import ScheduledMessage, cyclic_schedule
+from canrig.dbc.schedule import ScheduledMessage, cyclic_schedule
 
-__all__ = ["frame_bits_worst_case", "BusLoad", "bus_load", "config_overrides"]
+__all__ = ["BusLoad", "bus_load", "config_overrides", "frame_bits_worst_case"]
 
 #: Classic CAN, 11-bit identifier: bits that are not data (SOF..intermission).
 _OVERHEAD_BITS = 47
@@ -68,16 +68,21 @@ class BusLoad:
     def as_dict(self) -> dict[str, Any]:
         """Plain JSON-able form."""
         return {
-            "plant": self.plant, "rate_hz": self.rate_hz, "bitrate": self.bitrate,
+            "plant": self.plant,
+            "rate_hz": self.rate_hz,
+            "bitrate": self.bitrate,
             "frames": [{"message": n, "every_syncs": e, "bits": b} for n, e, b in self.frames],
-            "hyperperiod_ticks": self.hyperperiod_ticks, "bits_per_tick": self.bits_per_tick,
-            "peak_tick_bits": self.peak_tick_bits, "load_pct": self.load_pct,
+            "hyperperiod_ticks": self.hyperperiod_ticks,
+            "bits_per_tick": self.bits_per_tick,
+            "peak_tick_bits": self.peak_tick_bits,
+            "load_pct": self.load_pct,
             "peak_tick_pct": self.peak_tick_pct,
         }
 
 
-def bus_load(plant: str, rate_hz: float = 1000.0, bitrate: int = 1_000_000,
-             every: Mapping[str, int] | None = None) -> BusLoad:
+def bus_load(
+    plant: str, rate_hz: float = 1000.0, bitrate: int = 1_000_000, every: Mapping[str, int] | None = None
+) -> BusLoad:
     """Worst-case load of *plant*'s cyclic schedule at *rate_hz* SYNCs per second on *bitrate*.
 
     :param every: per-message overrides of the DBC's ``CanrigEverySyncs`` (see
@@ -102,13 +107,22 @@ def bus_load(plant: str, rate_hz: float = 1000.0, bitrate: int = 1_000_000,
     bits = sum(b * (hyper // n) for _, n, b in frames) / hyper
     peak = sum(b for _, _, b in frames)
     period_bits = bitrate / rate_hz
-    return BusLoad(plant=plant, rate_hz=float(rate_hz), bitrate=int(bitrate), frames=tuple(frames),
-                   hyperperiod_ticks=hyper, bits_per_tick=bits, peak_tick_bits=peak,
-                   load_pct=100.0 * bits / period_bits, peak_tick_pct=100.0 * peak / period_bits)
+    return BusLoad(
+        plant=plant,
+        rate_hz=float(rate_hz),
+        bitrate=int(bitrate),
+        frames=tuple(frames),
+        hyperperiod_ticks=hyper,
+        bits_per_tick=bits,
+        peak_tick_bits=peak,
+        load_pct=100.0 * bits / period_bits,
+        peak_tick_pct=100.0 * peak / period_bits,
+    )
 
 
-def config_overrides(plant: str, status_every: int, heartbeat_every: int,
-                     controller_heartbeat_every: int) -> dict[str, int]:
+def config_overrides(
+    plant: str, status_every: int, heartbeat_every: int, controller_heartbeat_every: int
+) -> dict[str, int]:
     """The schedule a configuration sets: rig ``status_every``/``heartbeat_every`` for every
     ``STATUS_n``/``HEARTBEAT_n`` of *plant*, the controller's for ``HEARTBEAT_CONTROLLER``."""
     out: dict[str, int] = {}

@@ -36,9 +36,11 @@ from typing import Any
 
 import can
 
-from dbc.codec import get_codec
+from canrig.dbc.codec import get_codec
+from canrig.dbc.errors import ContractError
+from canrig.dbc.message_codec import Value
 
-__all__ = ["FaultSpec", "parse_fault", "FaultyBus", "FAULT_KINDS", "SIDES"]
+__all__ = ["FAULT_KINDS", "SIDES", "FaultSpec", "FaultyBus", "parse_fault"]
 
 FAULT_KINDS = ("drop", "burst", "delay", "duplicate", "reorder", "corrupt", "stuck", "spike")
 SIDES = ("rig", "ctrl")
@@ -92,7 +94,9 @@ def parse_fault(text: str) -> FaultSpec:
     if kind in ("drop", "burst", "delay", "duplicate", "reorder", "corrupt") and not 0.0 <= args[0] <= 1.0:
         raise ValueError(f"fault {text!r}: probability {args[0]:g} must be in [0, 1]")
     if kind in ("burst", "delay") and (args[1] < 1 or args[1] != int(args[1])):
-        raise ValueError(f"fault {text!r}: {'length' if kind == 'burst' else 'frames'} {args[1]:g} must be an integer >= 1")
+        raise ValueError(
+            f"fault {text!r}: {'length' if kind == 'burst' else 'frames'} {args[1]:g} must be an integer >= 1"
+        )
     if kind == "stuck" and (args[0] < 0 or args[1] <= 0):
         raise ValueError(f"fault {text!r}: stuck needs T0 >= 0 and DUR > 0")
     if kind in ("stuck", "spike") and side != "rig":
@@ -116,12 +120,12 @@ class FaultyBus(can.BusABC):
         self.period_s = period_s
         self.injected: Counter[str] = Counter()
         self._codec = get_codec()
-        self._held: list[list[Any]] = []   # [frames_to_wait, msg]
+        self._held: list[list[Any]] = []  # [frames_to_wait, msg]
         self._swap: can.Message | None = None
         self._burst_left = 0
         self._burst: FaultSpec | None = None
         self._encoder_ticks: Counter[int] = Counter()
-        self._stuck_values: dict[int, tuple] = {}
+        self._stuck_values: dict[int, tuple[Value, ...]] = {}
         super().__init__(channel=getattr(inner, "channel_info", "faulty"))
         self.channel_info = f"fault injection over {getattr(inner, 'channel_info', inner)}"
 
@@ -131,6 +135,17 @@ class FaultyBus(can.BusABC):
 
     def fileno(self) -> int:
         return self.inner.fileno()
+
+    def discard_held(self) -> int:
+        """Forget the frames the injectors hold (delayed, or waiting for a swap) without sending
+        them: a replay ending where its recorded run ended, which never delivered them either.
+
+        :returns: how many frames were dropped.
+        """
+        n = len(self._held) + (self._swap is not None)
+        self._held.clear()
+        self._swap = None
+        return n
 
     def shutdown(self) -> None:
         for _wait, msg in self._held:  # nothing is silently lost: held frames still go out
@@ -154,7 +169,7 @@ class FaultyBus(can.BusABC):
         tick = self._encoder_ticks[msg.arbitration_id]
         self._encoder_ticks[msg.arbitration_id] += 1
         t = tick * self.period_s
-        values: tuple | None = None
+        values: tuple[Value, ...] | None = None
         for f in self.faults:
             if f.kind not in ("stuck", "spike") or not self._applies(f, name):
                 continue
@@ -184,9 +199,11 @@ class FaultyBus(can.BusABC):
         return mc is not None and mc.protected and len(msg.data) == mc.length
 
     def _signal_range(self, name: str, signal: str) -> tuple[int, int]:
-        from dbc import message
+        from canrig.dbc import message
 
         s = message(name).get_signal_by_name(signal)
+        if s.minimum is None or s.maximum is None:
+            raise ContractError(f"{name}.{signal} has no range in the DBC")
         return int(s.minimum), int(s.maximum)
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:

@@ -1,0 +1,135 @@
+"""One import name: installing canrig adds ``canrig`` to site-packages and nothing else.
+
+The source folders keep their places (``firmware_py/``, ``rig_sim/``, ``dbc/``, ``tools/``) and are
+mapped under the ``canrig`` namespace by ``pyproject.toml``. These tests build the real wheel, read
+what it would install, and run canrig from a folder that has ``dbc/`` and ``tools/`` packages of its
+own (CAN engineers keep their DBC files in exactly such a folder).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tomllib
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SOURCE_FOLDERS = ("dbc", "firmware_py", "rig_sim", "runtime", "tools")
+
+
+def _pyproject() -> dict:
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())
+
+
+def test_every_package_folder_is_listed():
+    """The explicit package list cannot drift from the folders: every folder with an __init__.py."""
+    on_disk = sorted(
+        "canrig." + p.parent.relative_to(ROOT).as_posix().replace("/", ".")
+        for top in SOURCE_FOLDERS
+        for p in (ROOT / top).rglob("__init__.py")
+    )
+    listed = sorted(_pyproject()["tool"]["setuptools"]["packages"])
+    assert listed == on_disk
+
+
+def test_each_source_folder_maps_under_canrig():
+    mapping = _pyproject()["tool"]["setuptools"]["package-dir"]
+    assert mapping == {f"canrig.{top}": top for top in SOURCE_FOLDERS}
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("wheel")
+    # build from a copy: setuptools writes build/ and *.egg-info into the source tree
+    src = tmp_path_factory.mktemp("src")
+    for name in ("pyproject.toml", "README.md", *SOURCE_FOLDERS):
+        if (ROOT / name).is_dir():
+            shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy2(ROOT / name, src / name)
+    argv = [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--disable-pip-version-check"]
+    res = subprocess.run([*argv, "-w", str(out), str(src)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    (found,) = out.glob("canrig-*.whl")
+    return found
+
+
+def test_the_wheel_installs_one_top_level_name(wheel):
+    with zipfile.ZipFile(wheel) as zf:
+        names = zf.namelist()
+        tops = {n.split("/")[0] for n in names if not n.split("/")[0].endswith(".dist-info")}
+        (top_level,) = [n for n in names if n.endswith(".dist-info/top_level.txt")] or [None]
+        declared = zf.read(top_level).decode().split() if top_level else None
+    assert tops == {"canrig"}
+    if declared is not None:
+        assert declared == ["canrig"]
+    # the contract travels with the code
+    assert "canrig/dbc/canrig.dbc" in names
+    assert "canrig/rig_sim/__main__.py" in names and "canrig/firmware_py/__main__.py" in names
+
+
+def test_entry_point_names_the_namespace(wheel):
+    with zipfile.ZipFile(wheel) as zf:
+        (ep,) = [n for n in zf.namelist() if n.endswith(".dist-info/entry_points.txt")]
+        text = zf.read(ep).decode()
+    assert "canrig = canrig.tools.cli.main:main" in text
+
+
+def _impostor_folder(tmp_path: Path) -> Path:
+    """A user's project folder with ``dbc/`` and ``tools/`` packages that would break canrig."""
+    user = tmp_path / "user-project"
+    for name in ("dbc", "tools", "firmware_py", "rig_sim"):
+        (user / name).mkdir(parents=True)
+        (user / name / "__init__.py").write_text(f"raise ImportError('the user\\'s own {name} package')\n")
+    (user / "dbc" / "my_vehicle.dbc").write_text('VERSION ""\n')
+    return user
+
+
+def test_realtime_run_with_rig_process_from_a_folder_with_its_own_packages(tmp_path):
+    """The rig child starts as ``python -m canrig.rig_sim`` and never imports the user's ``dbc``."""
+    user = _impostor_folder(tmp_path)
+    out = tmp_path / "run"
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    canrig = Path(sys.executable).with_name("canrig")
+    res = subprocess.run(
+        [
+            str(canrig),
+            "run",
+            "--mode",
+            "realtime",
+            "--rig",
+            "process",
+            "--rate",
+            "100",
+            "--duration",
+            "0.5",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        cwd=user,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr + (out / "rig.log").read_text(errors="replace")
+    metrics = json.loads((out / "metrics.json").read_text())
+    # what is under test is where the modules come from, not timing: a deadline missed on a loaded
+    # machine holds a tick (not counted in "ticks") without failing the run
+    assert metrics["completed"] is True and metrics["ticks_planned"] == 50 and metrics["ticks"] > 0
+    assert metrics["rig_mode"] == "process" and metrics["mode"] == "realtime"
+
+
+@pytest.mark.parametrize("module", ["canrig.rig_sim", "canrig.firmware_py", "canrig.tools.cli.main"])
+def test_modules_start_from_a_folder_with_its_own_packages(tmp_path, module):
+    user = _impostor_folder(tmp_path)
+    res = subprocess.run([sys.executable, "-m", module, "--help"], cwd=user, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert "usage:" in res.stdout

@@ -1,0 +1,111 @@
+"""can-utils as real clients on vcan0: ``candump -L`` records a run and its log replays identical;
+frames injected with ``cansend`` while a run goes are counted and rejected (marked ``socketcan``)."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import can
+import pytest
+from helpers import sigint_default
+from vcan_support import canrig, slow_config, wait_for_frame
+
+from canrig.tools.recorder import digest_frames
+from canrig.tools.replay import read_trace
+from canrig.tools.replay.order import bus_order
+
+pytestmark = pytest.mark.socketcan
+
+PROBE = "7EE#CA"  # not in the DBC: written before each recording to know candump is listening
+
+
+class Candump:
+    """``candump -L CHANNEL > FILE``, known to be listening once started; stopped by SIGINT."""
+
+    def __init__(self, tools: dict[str, str], channel: str, path) -> None:
+        self.path = path
+        self.proc = subprocess.Popen(
+            [tools["candump"], "-L", channel], stdout=open(path, "wb"), preexec_fn=sigint_default
+        )
+        deadline = time.monotonic() + 300
+        while PROBE not in path.read_text():
+            assert self.proc.poll() is None, "candump stopped"
+            assert time.monotonic() < deadline, "candump never received the probe frame"
+            subprocess.run([tools["cansend"], channel, PROBE], check=True)
+            time.sleep(0.5)
+
+    def stop(self) -> list[str]:
+        """Stop candump; its lines, without the probe frames."""
+        self.proc.send_signal(signal.SIGINT)
+        self.proc.wait(60)
+        return [line for line in self.path.read_text().splitlines() if line.strip() and PROBE not in line]
+
+
+def test_candump_records_every_frame_and_its_log_replays_identical(tmp_path, vcan, can_utils):
+    cfg = slow_config(tmp_path)
+    dump = Candump(can_utils, vcan, tmp_path / "raw.log")
+    try:
+        code, _o, err = canrig(
+            "run", "--config", cfg, "--duration", "0.3", "--rig", "process", "--bus", "external",
+            "-i", "socketcan", "-c", vcan, "--out", tmp_path / "run", "--quiet",
+        )  # fmt: skip
+    finally:
+        lines = dump.stop()
+    assert code == 0, err
+    log = tmp_path / "candump.log"
+    log.write_text("\n".join(lines) + "\n")
+    m = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert len(lines) == m["trace"]["frames"], "candump did not record every frame of the run"
+    # in timestamp order (the bus order) the log is the controller's trace, frame for frame
+    frames, _note = bus_order(read_trace(log))
+    assert digest_frames(f.msg for f in frames) == m["trace_digest"]
+    code, text, err = canrig("replay", log, "--config", tmp_path / "run" / "config.toml")
+    assert code == 0 and "IDENTICAL" in text, text + err
+
+
+#: (cansend frame, what it breaks, where the controller counts it)
+INJECTED = [
+    ("181#0000000000000000", "bad CRC on ENCODERS_1", ("rejected", "crc")),
+    ("181#00000000", "wrong DLC for ENCODERS_1 (4 of 8 bytes)", ("rejected", "dlc")),
+    ("00000181#0000000000000000", "extended (29-bit) id", ("rejected", "extended_id")),
+    ("555#0102", "id not in the DBC", ("ignored", None)),
+]
+
+
+def test_cansend_injected_frames_are_counted_and_rejected(tmp_path, vcan, can_utils):
+    """A real-time run at 100 Hz (a functional check: real time under emulation measures nothing)
+    for long enough that the frames arrive while it goes; the run completes."""
+    cfg = slow_config(tmp_path, realtime=True)
+    with can.Bus(interface="socketcan", channel=vcan) as probe:
+        run = subprocess.Popen(
+            [
+                sys.executable, "-m", "canrig.tools.cli.main", "run",
+                "--config", str(cfg), "--duration", "20",
+                "--rig", "process", "--bus", "external", "-i", "socketcan", "-c", vcan,
+                "--out", str(tmp_path / "run"), "--quiet",
+            ],
+            stdout=subprocess.DEVNULL, stderr=open(tmp_path / "run.log", "wb"), preexec_fn=sigint_default,
+        )  # fmt: skip
+        try:
+            wait_for_frame(probe, 0x201)  # the first torque command: the loop is running
+            for frame, _what, _where in INJECTED:
+                subprocess.run([can_utils["cansend"], vcan, frame], check=True)
+            code = run.wait(600)
+        finally:
+            if run.poll() is None:
+                run.send_signal(signal.SIGINT)
+                run.wait(60)
+    assert code == 0, (tmp_path / "run.log").read_text()
+    m = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert m["completed"] and not m["faults"]
+    rejected = m["frames"]["rejected"]
+    for _frame, what, (counter, reason) in INJECTED:
+        if counter == "rejected":
+            assert rejected.get(reason, 0) >= 1, f"{what}: not counted in frames.rejected.{reason}: {rejected}"
+    assert m["frames"]["ignored"] >= 1, "the frame with an id not in the DBC was not counted as ignored"
+    # the rig heard them too: ENCODERS_1 is not its to consume (ignored), the unknown id likewise
+    assert m["rig"]["frames_ignored"] >= 1

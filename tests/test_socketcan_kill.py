@@ -1,0 +1,96 @@
+"""The kill tests of tests/test_kill.py on vcan0: no bus server, the kernel is the bus. A real-time
+rig process and controller process at 100 Hz, their watchdogs widened for an emulated machine
+(the controller holds 10 ticks, the rig faults after 50 SYNC periods), (a functional check: under emulation real time
+measures nothing, see docs/socketcan.md); one of them is killed with SIGKILL (marked ``socketcan``)."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import can
+import pytest
+from vcan_support import HOLD_TICKS, SYNC_TIMEOUT_PERIODS, slow_config, wait_for_frame
+
+pytestmark = pytest.mark.socketcan
+
+PY = sys.executable
+
+
+class VcanRigup:
+    """Rig process + controller process on *channel*, each started once the one before is up."""
+
+    def __init__(self, tmp: Path, channel: str) -> None:
+        self.tmp, self.channel = tmp, channel
+        self.cfg = slow_config(tmp, realtime=True)
+        self.procs: list[subprocess.Popen] = []
+        self.probe = can.Bus(interface="socketcan", channel=channel)
+        self.rig = self._start(
+            [PY, "-m", "canrig.rig_sim", "--config", self.cfg, "--out", tmp / "rig", "-i", "socketcan", "-c", channel]
+        )
+        wait_for_frame(self.probe, 0x701, b"\x00")  # the rig's boot-up heartbeat: it listens
+
+    def _start(self, argv) -> subprocess.Popen:
+        p = subprocess.Popen([str(a) for a in argv], stderr=open(self.tmp / f"p{len(self.procs)}.log", "wb"))
+        self.procs.append(p)
+        return p
+
+    def controller(self, duration: float = 60.0) -> subprocess.Popen:
+        return self._start(
+            [PY, "-m", "canrig.firmware_py", "--config", self.cfg, "--duration", duration,
+             "--out", self.tmp / "ctrl", "-i", "socketcan", "-c", self.channel]
+        )  # fmt: skip
+
+    def wait_running(self) -> None:
+        """Until the controller has sent a hundred torque commands (a second at 100 Hz)."""
+        for _ in range(100):
+            wait_for_frame(self.probe, 0x201)
+
+    def rig_metrics(self) -> dict:
+        return json.loads((self.tmp / "rig" / "rig-metrics.json").read_text())
+
+    def close(self) -> None:
+        self.probe.shutdown()
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+                try:
+                    p.wait(30)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+
+
+@pytest.fixture
+def rigup(tmp_path, vcan):
+    r = VcanRigup(tmp_path, vcan)
+    yield r
+    r.close()
+
+
+def test_controller_killed_rig_watchdog_zeroes_torque(rigup):
+    ctrl = rigup.controller()
+    rigup.wait_running()
+    assert ctrl.poll() is None, "the controller ended before it could be killed"
+    ctrl.send_signal(signal.SIGKILL)
+    ctrl.wait(30)
+    wait_for_frame(rigup.probe, 0x081)  # EMCY_1: the rig's SYNC-loss watchdog fired
+    rigup.rig.send_signal(signal.SIGTERM)
+    assert rigup.rig.wait(60) == 0
+    (fault,) = rigup.rig_metrics()["faults"]
+    assert fault["reason"] == "sync_loss" and fault["code"] == "0x8100"
+    assert fault["periods_to_zero_torque"] >= SYNC_TIMEOUT_PERIODS
+
+
+def test_rig_killed_controller_faults_after_holding(rigup):
+    ctrl = rigup.controller()
+    rigup.wait_running()
+    rigup.rig.send_signal(signal.SIGKILL)
+    assert ctrl.wait(120) == 1
+    summary = json.loads((rigup.tmp / "ctrl" / "controller.json").read_text())
+    fault = summary["faults"][0]
+    # held HOLD_TICKS ticks, faulted on the next
+    assert fault["reason"] == "feedback_lost" and fault["detection_ticks"] == HOLD_TICKS + 1
