@@ -67,12 +67,37 @@ def test_an_interrupt_at_every_kind_of_safe_point_replays_identical(monkeypatch,
     assert landed and landed[0] == 0 and any(0 < s < 300 for s in landed), landed
 
 
+def _until_interrupted(attempt, rates=(500.0, 250.0, 100.0)):
+    """``attempt(rate)`` at each rate in turn until the run was interrupted; returns its result.
+
+    A real-time run on a shared host can fault (the rig's SYNC watchdog, lost feedback) before the
+    interrupt reaches it. Such a run is no test of Ctrl-C, so the next rate is tried, but it must still
+    have ended in a safe stop that replays identical; a run that ended any other way fails the test.
+    *attempt* returns ``(interrupted, metrics, trace)``.
+    """
+    attempts = []
+    for rate in rates:
+        interrupted, m, trace = attempt(rate)
+        if interrupted:
+            return m, trace
+        assert m["faults"], (rate, m)
+        report = replay_trace(trace)
+        assert report.identical, (rate, format_report(report))
+        attempts.append(f"{rate:g} Hz: faulted before the interrupt ({m['faults'][0]})")
+    raise AssertionError("no run was interrupted: " + "; ".join(attempts))
+
+
 def test_an_interrupted_trace_diverges_at_the_right_frame_with_a_gain_change(monkeypatch, tmp_path):
-    _interrupt_at(monkeypatch, 300)
-    run = {"mode": "realtime", "rate_hz": 500.0, "duration_s": 2.0, "faults": ["delay=0.02:2@ENCODERS_1"]}
-    outcome = session.run(resolve(None, run), tmp_path / "run")
-    assert outcome.metrics["interrupted"] and 20 < outcome.metrics["ticks"] < 1000
-    trace, cfg = outcome.out_dir / "trace.log", outcome.out_dir / "config.toml"
+    def attempt(rate):
+        monkeypatch.undo()
+        _interrupt_at(monkeypatch, 300)  # counted afresh in each attempt
+        run = {"mode": "realtime", "rate_hz": rate, "duration_s": 2.0, "faults": ["delay=0.02:2@ENCODERS_1"]}
+        outcome = session.run(resolve(None, run), tmp_path / f"run-{rate:g}")
+        return outcome.metrics["interrupted"], outcome.metrics, outcome.out_dir / "trace.log"
+
+    m, trace = _until_interrupted(attempt)
+    assert 20 < m["ticks"] < 1000, m["ticks"]
+    cfg = trace.parent / "config.toml"
     assert replay_trace(trace).identical
     changed = changed_config(cfg, tmp_path, "rise", "l2", 1.01)
     tick, recorded, produced = first_changed_command(trace, cfg, changed)
@@ -82,7 +107,10 @@ def test_an_interrupted_trace_diverges_at_the_right_frame_with_a_gain_change(mon
 
 
 def test_a_real_sigint_to_a_real_time_run_replays_identical(tmp_path):
-    out = tmp_path / "run"
+    _until_interrupted(lambda rate: _sigint_run(tmp_path / f"run-{rate:g}", rate))
+
+
+def _sigint_run(out, rate: float):
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -92,7 +120,7 @@ def test_a_real_sigint_to_a_real_time_run_replays_identical(tmp_path):
             "--mode",
             "realtime",
             "--rate",
-            "500",
+            f"{rate:g}",
             "--duration",
             "30",
             "--out",
@@ -107,15 +135,21 @@ def test_a_real_sigint_to_a_real_time_run_replays_identical(tmp_path):
         deadline = time.monotonic() + 120
         trace = out / "trace.log"
         while (not trace.exists() or trace.stat().st_size < 20_000) and time.monotonic() < deadline:
-            assert proc.poll() is None, proc.communicate()
+            if proc.poll() is not None:
+                break  # it ended before the signal: a fault (checked by the caller)
             time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=60) == 130
+        else:
+            proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
     m = json.loads((out / "metrics.json").read_text())
+    if code != 130:
+        assert code == 1 and not m["interrupted"], (code, m)
+        return False, m, out / "trace.log"
     assert m["interrupted"] and 0 < m["ticks"] < 15_000
     report = replay_trace(out / "trace.log")
     assert report.identical, format_report(report)
+    return True, m, out / "trace.log"
