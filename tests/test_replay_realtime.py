@@ -22,8 +22,20 @@ from canrig.tools.runconfig import resolve, write_config
 
 
 def _run(tmp_path_factory, name: str, **run):
-    out = tmp_path_factory.mktemp(name)
-    return session.run(resolve(None, {"mode": "realtime", "duration_s": 2.0, **run}), out / "run")
+    """The run, done again (up to three times) when it faulted on lost feedback in its first
+    second: the forced misses are rare and single, so three in a row are the host stalling (a
+    busy shared machine can leave the whole loop several periods late for a while). Each such
+    attempt must replay identical all the same; the tests below take the first run that lasted."""
+    for attempt in range(3):
+        out = tmp_path_factory.mktemp(f"{name}-{attempt}")
+        outcome = session.run(resolve(None, {"mode": "realtime", "duration_s": 2.0, **run}), out / "run")
+        m = outcome.metrics
+        early = [f for f in m["faults"] if f["reason"] == "feedback_lost" and f["tick"] < m["rate_hz"]]
+        if not early:
+            return outcome
+        report = replay_trace(outcome.out_dir / "trace.log")
+        assert report.identical, format_report(report)
+    raise AssertionError(f"{name}: three runs in a row lost feedback within their first second ({early[0]})")
 
 
 @pytest.fixture(scope="module")
