@@ -28,6 +28,29 @@ def at_a_rate_the_machine_keeps(run, rates=(200.0, 100.0, 50.0)):
     raise AssertionError("every rate missed deadlines: " + "; ".join(attempts))
 
 
+def a_run_that_lasted(run, rates, check_faulted=None):
+    """``run(rate)`` at each rate in turn until a run ended without a fault; returns that outcome.
+
+    For fixtures whose tests need a whole real-time run (a gain change must reach a torque command,
+    a count over the run must hold): a shared host that stops its CPUs for 10-20 ms at a time (the
+    hypervisor; ``python -m canrig.tools.stallprobe``) can make the drive's SYNC watchdog or the
+    controller's feedback watchdog end a run within its first ticks. Such a run is no test of what
+    the fixture is for, so the next, lower rate is tried; *check_faulted(outcome)* is asserted on
+    each faulted attempt (its trace must replay identical all the same). Fails, naming every
+    attempt, when even the lowest rate faulted.
+    """
+    attempts = []
+    for rate in rates:
+        outcome = run(rate)
+        faults = outcome.metrics["faults"]
+        if not faults:
+            return outcome
+        if check_faulted is not None:
+            check_faulted(outcome)
+        attempts.append(f"{rate:g} Hz: {faults[0]['reason']} at tick {faults[0]['tick']}")
+    raise AssertionError("every rate faulted: " + "; ".join(attempts))
+
+
 class LineReader:
     """Reads a text pipe in a thread: :meth:`wait` blocks until a line matches (an event, with a
     timeout that only matters when something is broken), :meth:`text` is everything, once closed."""

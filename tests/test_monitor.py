@@ -182,7 +182,7 @@ def test_monitor_against_a_real_time_run_over_the_remote_bus(tmp_path, sea_run):
     # 100 Hz (RISE with its 1 kHz gains saturates there, and sgc at 50 Hz trips the plausibility check)
     cfg.write_text('[run]\nlaw = "sgc"\nduration_s = 3.0\nrate_hz = 100.0\n', encoding="utf-8")
     assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "lockstep"), "--quiet"]) == 0
-    for attempt in range(3):
+    for attempt in range(5):
         with remote_server(sched_fifo=10) as url:  # as canrig run starts its own for real time
             plain = _monitor_proc(
                 url,
@@ -214,13 +214,15 @@ def test_monitor_against_a_real_time_run_over_the_remote_bus(tmp_path, sea_run):
                     "--rig",
                     "process",
                 ]
-                assert main([*argv, "--out", str(run_dir), "--quiet"]) == 0
+                # a host stall can fault the run (exit 1): the monitors must still have seen it all
+                code = main([*argv, "--out", str(run_dir), "--quiet"])
                 p_out, p_err = plain.communicate(timeout=60)
                 t_out, t_err = term.communicate(timeout=60)
             finally:
                 stop(plain)
                 stop(term)
         m = json.loads((run_dir / "metrics.json").read_text())
+        assert code == 0 or (code == 1 and m["faults"]), (code, m["faults"])
         frames = m["trace"]["frames"]
         assert plain.returncode == 0 and term.returncode == 0, (p_err, t_err)
         assert _counted(p_out) == frames and _counted(t_out) == frames
@@ -235,12 +237,12 @@ def test_monitor_against_a_real_time_run_over_the_remote_bus(tmp_path, sea_run):
             assert digest_frames(seen) == digest_frames(mine)
         assert "canrig monitor" in t_out and "ENCODERS_1" in t_out  # the rich view, rendered to a pipe
         assert "node 1: q" in p_out
-        if m["deadline_misses"] == 0 and not m.get("late_commands"):
+        if code == 0 and m["deadline_misses"] == 0 and not m.get("late_commands"):
             # the bring-up tells the drive the mode (0x2F10), so the traces are equal from NMT start on
             ref = [f.msg for f in read_trace(tmp_path / "lockstep" / "trace.log")]
             assert _from_nmt_start(own) == _from_nmt_start(ref)
             return
-    pytest.fail("three real-time runs at 100 Hz all missed deadlines: the digest comparison never applied")
+    pytest.fail("five real-time runs at 100 Hz all missed deadlines: the digest comparison never applied")
 
 
 def test_ctrl_c_ends_the_monitor_with_its_record_complete(tmp_path):

@@ -26,12 +26,12 @@ FORMATS = ("log", "asc", "blf")
 def bench(tmp_path_factory):
     # 250 Hz, a rate a loaded 2-core machine keeps; a host stall long enough for the drive's SYNC
     # watchdog or the controller's feedback watchdog can still end a run early, and then the bench
-    # runs again at 100 Hz (the tests below want a run of over 100 ticks)
-    for rate in (250.0, 100.0):
+    # runs again at 100, then 50 Hz (for 6 s there: the tests below want a run of over 100 ticks)
+    for rate in (250.0, 100.0, 50.0):
         out = tmp_path_factory.mktemp(f"hil-{rate:g}")
         loggers = [out / f"can-logger.{fmt}" for fmt in FORMATS]
         got = hil_run(
-            {"mode": "realtime", "rate_hz": rate, "duration_s": 2.0},
+            {"mode": "realtime", "rate_hz": rate, "duration_s": max(2.0, 300 / rate)},
             out / "run",
             logger_traces=loggers,
             rig_sched_fifo=10,

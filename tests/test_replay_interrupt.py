@@ -67,7 +67,7 @@ def test_an_interrupt_at_every_kind_of_safe_point_replays_identical(monkeypatch,
     assert landed and landed[0] == 0 and any(0 < s < 300 for s in landed), landed
 
 
-def _until_interrupted(attempt, rates=(500.0, 250.0, 100.0)):
+def _until_interrupted(attempt, rates=(500.0, 250.0, 100.0, 50.0)):
     """``attempt(rate)`` at each rate in turn until the run was interrupted; returns its result.
 
     A real-time run on a shared host can fault (the rig's SYNC watchdog, lost feedback) before the
@@ -91,7 +91,13 @@ def test_an_interrupted_trace_diverges_at_the_right_frame_with_a_gain_change(mon
     def attempt(rate):
         monkeypatch.undo()
         _interrupt_at(monkeypatch, 300)  # counted afresh in each attempt
-        run = {"mode": "realtime", "rate_hz": rate, "duration_s": 2.0, "faults": ["delay=0.02:2@ENCODERS_1"]}
+        # long enough at every rate for the 300th safe point to come before the end
+        run = {
+            "mode": "realtime",
+            "rate_hz": rate,
+            "duration_s": max(2.0, 600 / rate),
+            "faults": ["delay=0.02:2@ENCODERS_1"],
+        }
         outcome = session.run(resolve(None, run), tmp_path / f"run-{rate:g}")
         return outcome.metrics["interrupted"], outcome.metrics, outcome.out_dir / "trace.log"
 
@@ -146,9 +152,11 @@ def _sigint_run(out, rate: float):
             proc.kill()
             proc.wait()
     m = json.loads((out / "metrics.json").read_text())
-    if code != 130:
-        assert code == 1 and not m["interrupted"], (code, m)
+    if not m["interrupted"]:
+        # it faulted first (exit 1), or the SIGINT, sent as it faulted, came during its shut-down (130)
+        assert code in (1, 130) and m["faults"], (code, m)
         return False, m, out / "trace.log"
+    assert code == 130, (code, m)
     assert m["interrupted"] and 0 < m["ticks"] < 15_000
     report = replay_trace(out / "trace.log")
     assert report.identical, format_report(report)

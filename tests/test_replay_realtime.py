@@ -12,6 +12,7 @@ import itertools
 import tomllib
 
 import pytest
+from helpers import a_run_that_lasted
 from replay_ref import changed_config, first_changed_command
 
 from canrig.tools import session
@@ -21,33 +22,37 @@ from canrig.tools.replay.report import EXACT_CHECKS
 from canrig.tools.runconfig import resolve, write_config
 
 
-def _run(tmp_path_factory, name: str, **run):
-    """The run, done again (up to three times) when it faulted on lost feedback in its first
-    second: the forced misses are rare and single, so three in a row are the host stalling (a
-    busy shared machine can leave the whole loop several periods late for a while). Each such
-    attempt must replay identical all the same; the tests below take the first run that lasted."""
-    for attempt in range(3):
-        out = tmp_path_factory.mktemp(f"{name}-{attempt}")
-        outcome = session.run(resolve(None, {"mode": "realtime", "duration_s": 2.0, **run}), out / "run")
-        m = outcome.metrics
-        early = [f for f in m["faults"] if f["reason"] == "feedback_lost" and f["tick"] < m["rate_hz"]]
-        if not early:
-            return outcome
-        report = replay_trace(outcome.out_dir / "trace.log")
-        assert report.identical, format_report(report)
-    raise AssertionError(f"{name}: three runs in a row lost feedback within their first second ({early[0]})")
+def _run(tmp_path_factory, name: str, rates, **run):
+    """A 2 s real-time run at the first of *rates* that ends without a fault: the forced misses are
+    rare and single, so a fault is the host stalling (:func:`helpers.a_run_that_lasted`); each
+    faulted attempt must replay identical all the same."""
+
+    def attempt(rate):
+        out = tmp_path_factory.mktemp(f"{name}-{rate:g}")
+        return session.run(resolve(None, {"mode": "realtime", "duration_s": 2.0, "rate_hz": rate, **run}), out / "run")
+
+    return a_run_that_lasted(attempt, rates, lambda o: _replays_identical(o.out_dir / "trace.log"))
+
+
+def _replays_identical(trace) -> None:
+    report = replay_trace(trace)
+    assert report.identical, format_report(report)
 
 
 @pytest.fixture(scope="module")
 def misses(tmp_path_factory):
-    """1 kHz, 2 s, the drive delaying 2 % of its encoder frames past their deadline."""
-    return _run(tmp_path_factory, "misses", rate_hz=1000.0, faults=["delay=0.02:2@ENCODERS_1"])
+    """1 kHz (lower where the host cannot keep it), 2 s, the drive delaying 2 % of its encoder
+    frames past their deadline."""
+    return _run(tmp_path_factory, "misses", (1000.0, 500.0, 250.0, 100.0), faults=["delay=0.02:2@ENCODERS_1"])
 
 
 @pytest.fixture(scope="module")
 def faults(tmp_path_factory):
-    """The issue's run: the controller's bus drops 1 % of the SYNCs, the drive delays 1 % of its encoder frames."""
-    return _run(tmp_path_factory, "faults", rate_hz=500.0, faults=["ctrl:drop=0.01@SYNC", "delay=0.01:2@ENCODERS_1"])
+    """The issue's run (500 Hz; lower where the host cannot keep it): the controller's bus drops 1 %
+    of the SYNCs, the drive delays 1 % of its encoder frames."""
+    return _run(
+        tmp_path_factory, "faults", (500.0, 250.0, 100.0), faults=["ctrl:drop=0.01@SYNC", "delay=0.01:2@ENCODERS_1"]
+    )
 
 
 def _identical(outcome) -> None:
