@@ -51,6 +51,18 @@ def a_run_that_lasted(run, rates, check_faulted=None):
     raise AssertionError("every rate faulted: " + "; ".join(attempts))
 
 
+def slack_config(tmp_path, rate: float):
+    """A configuration file for a real-time run at *rate* on a stalling host: at 250 Hz and below
+    the controller holds its last command for up to 10 ticks instead of 2 (``[controller]
+    hold_ticks``), so a 20-40 ms stall is ridden through rather than faulting the run; ``None``
+    above (the defaults). For tests of what a run records and replays, not of the watchdog."""
+    if rate > 250.0:
+        return None
+    path = tmp_path / f"slack-{rate:g}.toml"
+    path.write_text("[controller]\nhold_ticks = 10\n", encoding="utf-8")
+    return path
+
+
 class LineReader:
     """Reads a text pipe in a thread: :meth:`wait` blocks until a line matches (an event, with a
     timeout that only matters when something is broken), :meth:`text` is everything, once closed."""

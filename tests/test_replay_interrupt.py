@@ -16,7 +16,7 @@ import sys
 import time
 
 import pytest
-from helpers import sigint_default
+from helpers import sigint_default, slack_config
 from replay_ref import changed_config, first_changed_command
 
 from canrig.tools import session
@@ -98,7 +98,7 @@ def test_an_interrupted_trace_diverges_at_the_right_frame_with_a_gain_change(mon
             "duration_s": max(2.0, 600 / rate),
             "faults": ["delay=0.02:2@ENCODERS_1"],
         }
-        outcome = session.run(resolve(None, run), tmp_path / f"run-{rate:g}")
+        outcome = session.run(resolve(slack_config(tmp_path, rate), run), tmp_path / f"run-{rate:g}")
         return outcome.metrics["interrupted"], outcome.metrics, outcome.out_dir / "trace.log"
 
     m, trace = _until_interrupted(attempt)
@@ -117,12 +117,14 @@ def test_a_real_sigint_to_a_real_time_run_replays_identical(tmp_path):
 
 
 def _sigint_run(out, rate: float):
+    cfg = slack_config(out.parent, rate)
     proc = subprocess.Popen(
         [
             sys.executable,
             "-m",
             "canrig.tools.cli.main",
             "run",
+            *(["--config", str(cfg)] if cfg else []),
             "--mode",
             "realtime",
             "--rate",

@@ -12,7 +12,7 @@ import itertools
 import tomllib
 
 import pytest
-from helpers import a_run_that_lasted
+from helpers import a_run_that_lasted, slack_config
 from replay_ref import changed_config, first_changed_command
 
 from canrig.tools import session
@@ -24,12 +24,14 @@ from canrig.tools.runconfig import resolve, write_config
 
 def _run(tmp_path_factory, name: str, rates, **run):
     """A 2 s real-time run at the first of *rates* that ends without a fault: the forced misses are
-    rare and single, so a fault is the host stalling (:func:`helpers.a_run_that_lasted`); each
-    faulted attempt must replay identical all the same."""
+    rare and single, so a fault is the host stalling (:func:`helpers.a_run_that_lasted`; at 250 Hz
+    and below with the slack of :func:`helpers.slack_config`); each faulted attempt must replay
+    identical all the same."""
 
     def attempt(rate):
         out = tmp_path_factory.mktemp(f"{name}-{rate:g}")
-        return session.run(resolve(None, {"mode": "realtime", "duration_s": 2.0, "rate_hz": rate, **run}), out / "run")
+        cfg = slack_config(out, rate)
+        return session.run(resolve(cfg, {"mode": "realtime", "duration_s": 2.0, "rate_hz": rate, **run}), out / "run")
 
     return a_run_that_lasted(attempt, rates, lambda o: _replays_identical(o.out_dir / "trace.log"))
 
