@@ -1,6 +1,6 @@
 """The kill tests of tests/test_kill.py on vcan0: no bus server, the kernel is the bus. A real-time
 rig process and controller process at 100 Hz, their watchdogs widened for an emulated machine
-(the controller holds 10 ticks, the rig faults after 50 SYNC periods), (a functional check: under emulation real time
+(the controller holds 50 ticks, the rig faults after 200 SYNC periods), (a functional check: under emulation real time
 measures nothing, see docs/socketcan.md); one of them is killed with SIGKILL (marked ``socketcan``)."""
 
 from __future__ import annotations
@@ -44,10 +44,25 @@ class VcanRigup:
              "--out", self.tmp / "ctrl", "-i", "socketcan", "-c", self.channel]
         )  # fmt: skip
 
-    def wait_running(self) -> None:
-        """Until the controller has sent a hundred torque commands (a second at 100 Hz)."""
-        for _ in range(100):
-            wait_for_frame(self.probe, 0x201)
+    def wait_running(self, ctrl: subprocess.Popen) -> None:
+        """Until the controller has sent a hundred torque commands (a second at 100 Hz); fails at
+        once, with both processes' logs, if either ended first."""
+        sent = 0
+        while sent < 100:
+            try:
+                wait_for_frame(self.probe, 0x201, timeout_s=2.0)
+                sent += 1
+            except AssertionError:
+                pass
+            if ctrl.poll() is not None or self.rig.poll() is not None:
+                raise AssertionError(f"after {sent} torque commands a process ended first:\n{self.logs()}")
+
+    def logs(self) -> str:
+        """The tail of each process's stderr."""
+        return "\n".join(
+            f"--- p{i}.log (exit {p.poll()}):\n{(self.tmp / f'p{i}.log').read_text(errors='replace')[-1500:]}"
+            for i, p in enumerate(self.procs)
+        )
 
     def rig_metrics(self) -> dict:
         return json.loads((self.tmp / "rig" / "rig-metrics.json").read_text())
@@ -73,8 +88,7 @@ def rigup(tmp_path, vcan):
 
 def test_controller_killed_rig_watchdog_zeroes_torque(rigup):
     ctrl = rigup.controller()
-    rigup.wait_running()
-    assert ctrl.poll() is None, "the controller ended before it could be killed"
+    rigup.wait_running(ctrl)
     ctrl.send_signal(signal.SIGKILL)
     ctrl.wait(30)
     wait_for_frame(rigup.probe, 0x081)  # EMCY_1: the rig's SYNC-loss watchdog fired
@@ -87,7 +101,7 @@ def test_controller_killed_rig_watchdog_zeroes_torque(rigup):
 
 def test_rig_killed_controller_faults_after_holding(rigup):
     ctrl = rigup.controller()
-    rigup.wait_running()
+    rigup.wait_running(ctrl)
     rigup.rig.send_signal(signal.SIGKILL)
     assert ctrl.wait(120) == 1
     summary = json.loads((rigup.tmp / "ctrl" / "controller.json").read_text())

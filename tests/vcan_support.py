@@ -27,10 +27,12 @@ SLOW_MACHINE: dict[str, dict[str, Any]] = {
     "controller": {"bootup_timeout_s": 300.0, "response_timeout_s": 60.0},
 }
 #: Real time at a low rate, with watchdogs counted in periods widened for stalls of an emulated
-#: machine: the controller holds up to 10 ticks, the rig faults after 50 periods without SYNC.
+#: machine: the controller holds up to 50 ticks (0.5 s), the rig faults after 200 periods without
+#: SYNC (2 s). With 10 and 50 (0.1 s and 0.5 s) the kill tests failed in a CI run on a host whose
+#: hypervisor also took its CPUs away.
 REALTIME_RATE_HZ = 100.0
-HOLD_TICKS = 10
-SYNC_TIMEOUT_PERIODS = 50.0
+HOLD_TICKS = 50
+SYNC_TIMEOUT_PERIODS = 200.0
 
 
 def slow_config(folder: Path, realtime: bool = False) -> Path:
