@@ -27,12 +27,14 @@ SLOW_MACHINE: dict[str, dict[str, Any]] = {
     "controller": {"bootup_timeout_s": 300.0, "response_timeout_s": 60.0},
 }
 #: Real time at a low rate, with watchdogs counted in periods widened for stalls of an emulated
-#: machine: the controller holds up to 50 ticks (0.5 s), the rig faults after 200 periods without
-#: SYNC (2 s). With 10 and 50 (0.1 s and 0.5 s) the kill tests failed in a CI run on a host whose
-#: hypervisor also took its CPUs away.
+#: machine: the controller holds up to 300 ticks (3 s), the rig faults after 600 periods without
+#: SYNC (6 s), the drive's heartbeat consumer waits 10 heartbeat periods (10 s). With 10 ticks
+#: and 50 periods the kill tests failed in a CI run, and with 50 and 200 the cansend run still
+#: lost its feedback for 0.5 s once, on a host whose hypervisor also took its CPUs away.
 REALTIME_RATE_HZ = 100.0
-HOLD_TICKS = 50
-SYNC_TIMEOUT_PERIODS = 200.0
+HOLD_TICKS = 300
+SYNC_TIMEOUT_PERIODS = 600.0
+HEARTBEAT_CONSUMER_PERIODS = 10
 
 
 def slow_config(folder: Path, realtime: bool = False) -> Path:
@@ -42,6 +44,7 @@ def slow_config(folder: Path, realtime: bool = False) -> Path:
     if realtime:
         doc["run"] = {"mode": "realtime", "rate_hz": REALTIME_RATE_HZ}
         doc["controller"]["hold_ticks"] = HOLD_TICKS
+        doc["controller"]["drive"] = {"heartbeat_consumer_periods": HEARTBEAT_CONSUMER_PERIODS}
         doc["rig"]["sync_timeout_periods"] = SYNC_TIMEOUT_PERIODS
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / ("realtime.toml" if realtime else "slow.toml")
