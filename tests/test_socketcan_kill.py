@@ -1,6 +1,6 @@
 """The kill tests of tests/test_kill.py on vcan0: no bus server, the kernel is the bus. A real-time
 rig process and controller process at 100 Hz, their watchdogs widened for an emulated machine
-(the controller holds 300 ticks, the rig faults after 600 SYNC periods), (a functional check: under emulation real time
+(the controller holds 50 ticks, the rig faults after 200 SYNC periods), (a functional check: under emulation real time
 measures nothing, see docs/socketcan.md); one of them is killed with SIGKILL (marked ``socketcan``)."""
 
 from __future__ import annotations

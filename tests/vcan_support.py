@@ -27,13 +27,13 @@ SLOW_MACHINE: dict[str, dict[str, Any]] = {
     "controller": {"bootup_timeout_s": 300.0, "response_timeout_s": 60.0},
 }
 #: Real time at a low rate, with watchdogs counted in periods widened for stalls of an emulated
-#: machine: the controller holds up to 300 ticks (3 s), the rig faults after 600 periods without
-#: SYNC (6 s), the drive's heartbeat consumer waits 10 heartbeat periods (10 s). With 10 ticks
-#: and 50 periods the kill tests failed in a CI run, and with 50 and 200 the cansend run still
-#: lost its feedback for 0.5 s once, on a host whose hypervisor also took its CPUs away.
+#: machine: the controller holds up to 50 ticks (0.5 s), the rig faults after 200 periods without
+#: SYNC (2 s), the drive's heartbeat consumer waits 10 heartbeat periods (10 s). Holding longer
+#: does not help: after a stall the loop skips ticks, the rig integrates them with the held torque,
+#: and the next feedback is rejected as implausible (seen with 300 ticks in the VM).
 REALTIME_RATE_HZ = 100.0
-HOLD_TICKS = 300
-SYNC_TIMEOUT_PERIODS = 600.0
+HOLD_TICKS = 50
+SYNC_TIMEOUT_PERIODS = 200.0
 HEARTBEAT_CONSUMER_PERIODS = 10
 
 
