@@ -78,32 +78,38 @@ INJECTED = [
 
 def test_cansend_injected_frames_are_counted_and_rejected(tmp_path, vcan, can_utils):
     """A real-time run at 100 Hz (a functional check: real time under emulation measures nothing)
-    for long enough that the frames arrive while it goes; the run completes."""
+    for long enough that the frames arrive while it goes; the run completes. A stall of the emulated
+    machine can end a run in a ``feedback_lost`` safe stop before it has taken in every injected
+    frame: then the run is made again, up to three times."""
     cfg = slow_config(tmp_path, realtime=True)
-    with can.Bus(interface="socketcan", channel=vcan) as probe:
-        run = subprocess.Popen(
-            [
-                sys.executable, "-m", "canrig.tools.cli.main", "run",
-                "--config", str(cfg), "--duration", "20",
-                "--rig", "process", "--bus", "external", "-i", "socketcan", "-c", vcan,
-                "--out", str(tmp_path / "run"), "--quiet",
-            ],
-            stdout=subprocess.DEVNULL, stderr=open(tmp_path / "run.log", "wb"), preexec_fn=sigint_default,
-        )  # fmt: skip
-        try:
-            wait_for_frame(probe, 0x201)  # the first torque command: the loop is running
-            for frame, _what, _where in INJECTED:
-                subprocess.run([can_utils["cansend"], vcan, frame], check=True)
-            code = run.wait(600)
-        finally:
-            if run.poll() is None:
-                run.send_signal(signal.SIGINT)
-                run.wait(60)
-    m = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    # the run completes, or a stall of the emulated machine ended it (feedback lost or rejected as
-    # implausible after skipped ticks, a safe stop): the injected frames were counted either way
-    host_stall = code == 1 and [f["reason"] for f in m["faults"]] == ["feedback_lost"]
-    assert (code == 0 and m["completed"] and not m["faults"]) or host_stall, (tmp_path / "run.log").read_text()
+    for attempt in range(3):
+        out = tmp_path / f"run{attempt}"
+        with can.Bus(interface="socketcan", channel=vcan) as probe:
+            run = subprocess.Popen(
+                [
+                    sys.executable, "-m", "canrig.tools.cli.main", "run",
+                    "--config", str(cfg), "--duration", "20",
+                    "--rig", "process", "--bus", "external", "-i", "socketcan", "-c", vcan,
+                    "--out", str(out), "--quiet",
+                ],
+                stdout=subprocess.DEVNULL, stderr=open(tmp_path / f"run{attempt}.log", "wb"),
+                preexec_fn=sigint_default,
+            )  # fmt: skip
+            try:
+                wait_for_frame(probe, 0x201)  # the first torque command: the loop is running
+                for frame, _what, _where in INJECTED:
+                    subprocess.run([can_utils["cansend"], vcan, frame], check=True)
+                code = run.wait(600)
+            finally:
+                if run.poll() is None:
+                    run.send_signal(signal.SIGINT)
+                    run.wait(60)
+        m = json.loads((out / "metrics.json").read_text())
+        if code == 1 and [f["reason"] for f in m["faults"]] == ["feedback_lost"]:
+            continue  # the emulated machine stalled: run again
+        break
+    assert code == 0, (tmp_path / f"run{attempt}.log").read_text()
+    assert m["completed"] and not m["faults"]
     rejected = m["frames"]["rejected"]
     for _frame, what, (counter, reason) in INJECTED:
         if counter == "rejected":
