@@ -13,6 +13,7 @@ import math
 
 import pytest
 
+from canrig.firmware_py.apps.arm2 import Arm2Task
 from canrig.firmware_py.estimate import PseudoVelocityParams
 from canrig.firmware_py.laws.bounded import AtanGains, LinearGains, TanhGains
 from canrig.firmware_py.laws.regulators import (
@@ -73,6 +74,14 @@ BOUNDARIES = [
         65537,
         "link_counts_per_rev = 65537: must be <= 65536 (16-bit load_position in ENCODERS_1)",
         65536,
+    ),
+    (
+        Arm2Task,
+        "viscous_nm_s_per_rad",
+        (2.5, -1e-9),
+        "viscous_nm_s_per_rad = [2.5, -1e-09]: every value must be >= 0 (the torque bound, eq. 4 of Liu 2009,"
+        " assumes friction that dissipates)",
+        (2.5, 0.0),
     ),
     (Arm2Params, "distal_inertia_kg_m2", 0.0, "distal_inertia_kg_m2 = 0.0: must be > 0", 0.05),
     (Arm2Params, "viscous_2_nm_s_per_rad", -1e-9, "viscous_2_nm_s_per_rad = -1e-09: must be >= 0", 0.0),

@@ -58,6 +58,12 @@ class Arm2Task:
         for key in ("gravity_nm", "viscous_nm_s_per_rad", "torque_limit_nm"):
             v = getattr(self, key)
             require(len(v) == 2, key, list(v), "must have one value per joint (2)")
+        require(
+            all(x >= 0 for x in self.viscous_nm_s_per_rad),
+            "viscous_nm_s_per_rad",
+            list(self.viscous_nm_s_per_rad),
+            "every value must be >= 0 (the torque bound, eq. 4 of Liu 2009, assumes friction that dissipates)",
+        )
         require(self.base_inertia_kg_m2 > 0, "base_inertia_kg_m2", self.base_inertia_kg_m2, "must be > 0")
         require(self.distal_inertia_kg_m2 > 0, "distal_inertia_kg_m2", self.distal_inertia_kg_m2, "must be > 0")
         require(
