@@ -78,17 +78,19 @@ INJECTED = [
 
 def test_cansend_injected_frames_are_counted_and_rejected(tmp_path, vcan, can_utils):
     """A real-time run at 100 Hz (a functional check: real time under emulation measures nothing)
-    for long enough that the frames arrive while it goes; the run completes. A stall of the emulated
-    machine can end a run in a ``feedback_lost`` safe stop before it has taken in every injected
-    frame: then the run is made again, up to three times."""
+    takes in the injected frames and is then ended with Ctrl-C, once 20 more torque commands have
+    gone out after the last of them (the loop drains its receive queue every tick), so the run is
+    exposed to stalls of the emulated machine only while ``cansend`` runs, not for a fixed 20 s.
+    A stall can still end it in a ``feedback_lost`` safe stop before it has taken in every
+    injected frame (seen in the VM, 0.5 s): then the run is made again, up to five times."""
     cfg = slow_config(tmp_path, realtime=True)
-    for attempt in range(3):
+    for attempt in range(5):
         out = tmp_path / f"run{attempt}"
         with can.Bus(interface="socketcan", channel=vcan) as probe:
             run = subprocess.Popen(
                 [
                     sys.executable, "-m", "canrig.tools.cli.main", "run",
-                    "--config", str(cfg), "--duration", "20",
+                    "--config", str(cfg), "--duration", "600",
                     "--rig", "process", "--bus", "external", "-i", "socketcan", "-c", vcan,
                     "--out", str(out), "--quiet",
                 ],
@@ -99,17 +101,23 @@ def test_cansend_injected_frames_are_counted_and_rejected(tmp_path, vcan, can_ut
                 wait_for_frame(probe, 0x201)  # the first torque command: the loop is running
                 for frame, _what, _where in INJECTED:
                     subprocess.run([can_utils["cansend"], vcan, frame], check=True)
+                for _ in range(20):
+                    wait_for_frame(probe, 0x201)
+                if run.poll() is None:
+                    run.send_signal(signal.SIGINT)
                 code = run.wait(600)
             finally:
                 if run.poll() is None:
-                    run.send_signal(signal.SIGINT)
+                    run.kill()
                     run.wait(60)
         m = json.loads((out / "metrics.json").read_text())
-        if code == 1 and [f["reason"] for f in m["faults"]] == ["feedback_lost"]:
-            continue  # the emulated machine stalled: run again
+        if [f["reason"] for f in m["faults"]] == ["feedback_lost"]:
+            # the emulated machine stalled (exit 1; or 130 when the Ctrl-C landed in the safe stop's
+            # shut-down): run again
+            continue
         break
-    assert code == 0, (tmp_path / f"run{attempt}.log").read_text()
-    assert m["completed"] and not m["faults"]
+    assert code == 130, (tmp_path / f"run{attempt}.log").read_text()
+    assert m["interrupted"] and not m["faults"] and m["ticks"] >= 21, (attempt, m["faults"], m["ticks"])
     rejected = m["frames"]["rejected"]
     for _frame, what, (counter, reason) in INJECTED:
         if counter == "rejected":
