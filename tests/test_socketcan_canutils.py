@@ -12,7 +12,7 @@ import time
 import can
 import pytest
 from helpers import sigint_default
-from vcan_support import canrig, slow_config, wait_for_frame
+from vcan_support import canrig, slow_config
 
 from canrig.tools.recorder import digest_frames
 from canrig.tools.replay import read_trace
@@ -76,6 +76,21 @@ INJECTED = [
 ]
 
 
+def _torque_commands(probe: can.BusABC, run: subprocess.Popen, n: int, timeout_s: float = 600.0) -> bool:
+    """Wait until *probe* has received *n* ``TORQUE_COMMAND_1`` frames: True; False as soon as the
+    run has ended (a fault) instead."""
+    deadline = time.monotonic() + timeout_s
+    seen = 0
+    while seen < n:
+        if run.poll() is not None:
+            return False
+        assert time.monotonic() < deadline, f"{seen} of {n} torque commands within {timeout_s:g} s"
+        msg = probe.recv(0.5)
+        if msg is not None and not msg.is_extended_id and msg.arbitration_id == 0x201:
+            seen += 1
+    return True
+
+
 def test_cansend_injected_frames_are_counted_and_rejected(tmp_path, vcan, can_utils):
     """A real-time run at 100 Hz (a functional check: real time under emulation measures nothing)
     takes in the injected frames and is then ended with Ctrl-C, once 20 more torque commands have
@@ -98,13 +113,11 @@ def test_cansend_injected_frames_are_counted_and_rejected(tmp_path, vcan, can_ut
                 preexec_fn=sigint_default,
             )  # fmt: skip
             try:
-                wait_for_frame(probe, 0x201)  # the first torque command: the loop is running
-                for frame, _what, _where in INJECTED:
-                    subprocess.run([can_utils["cansend"], vcan, frame], check=True)
-                for _ in range(20):
-                    wait_for_frame(probe, 0x201)
-                if run.poll() is None:
-                    run.send_signal(signal.SIGINT)
+                if _torque_commands(probe, run, 1):  # the first torque command: the loop is running
+                    for frame, _what, _where in INJECTED:
+                        subprocess.run([can_utils["cansend"], vcan, frame], check=True)
+                    if _torque_commands(probe, run, 20) and run.poll() is None:
+                        run.send_signal(signal.SIGINT)
                 code = run.wait(600)
             finally:
                 if run.poll() is None:
