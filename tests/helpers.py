@@ -16,14 +16,15 @@ def at_a_rate_the_machine_keeps(run, rates=(200.0, 100.0, 50.0)):
 
     For properties that hold only when real time kept up (a real-time trace equals the lockstep one):
     on a busy machine the rate is lowered instead of skipping the test, and if even the lowest rate
-    missed (three times), the test fails, naming every attempt. *run* returns ``(result, missed)``
+    missed (five times), the test fails, naming every attempt. *run* returns ``(result, missed)``
     (a repeated rate may reuse its output folder: a run overwrites it). Not below 50 Hz:
     the SEA's laws are tuned for 1 kHz and go unstable (implausible feedback) at 20 Hz.
     """
     attempts = []
-    # the lowest rate three times: a host stall (the hypervisor's, 10-20 ms) lands anywhere in a run,
-    # so two more tries at the rate that leaves most slack beat failing on one unlucky stall
-    for rate in (*rates, rates[-1], rates[-1]):
+    # the lowest rate five times: a host stall (the hypervisor's, 10-20 ms; 200 ms seen in a loaded
+    # CI run) lands anywhere in a run, so more tries at the rate that leaves most slack beat failing
+    # on one unlucky stall
+    for rate in (*rates, *[rates[-1]] * 4):
         result, missed = run(rate)
         if not missed:
             return rate, result
