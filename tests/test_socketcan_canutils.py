@@ -94,7 +94,7 @@ def _torque_commands(probe: can.BusABC, run: subprocess.Popen, n: int, timeout_s
 def test_cansend_injected_frames_are_counted_and_rejected(tmp_path, vcan, can_utils):
     """A real-time run at 100 Hz (a functional check: real time under emulation measures nothing)
     takes in the injected frames and is then ended with Ctrl-C, once 20 more torque commands have
-    gone out after the last of them (the loop drains its receive queue every tick), so the run is
+    gone out after the last of them (the loop takes in what arrived every tick, held or not), so the run is
     exposed to stalls of the emulated machine only while ``cansend`` runs, not for a fixed 20 s.
     A stall can still end it in a ``feedback_lost`` safe stop before it has taken in every
     injected frame (seen in the VM, 0.5 s): then the run is made again, up to five times."""
@@ -130,7 +130,10 @@ def test_cansend_injected_frames_are_counted_and_rejected(tmp_path, vcan, can_ut
             continue
         break
     assert code == 130, (tmp_path / f"run{attempt}.log").read_text()
-    assert m["interrupted"] and not m["faults"] and m["ticks"] >= 21, (attempt, m["faults"], m["ticks"])
+    # 21 commands or more went out; a stall of the emulated rig makes some of them held ones
+    # (ticks counts those the loop computed from fresh feedback; one VM run had 1 and 20 held)
+    sent = m["ticks"] + m["held_ticks"]
+    assert m["interrupted"] and not m["faults"] and m["ticks"] >= 1 and sent >= 21, (attempt, m["faults"], sent)
     rejected = m["frames"]["rejected"]
     for _frame, what, (counter, reason) in INJECTED:
         if counter == "rejected":
