@@ -15,11 +15,11 @@ negative scale, 64-bit, unbounded ranges), with both compiled strategies:
 from __future__ import annotations
 
 import math
-import struct
 from pathlib import Path
 
 import cantools
 import pytest
+from codec_support import same_value
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -109,15 +109,6 @@ def outcome(fn, arg):
         return ("rejected", exc.reason)
     except ValueError as exc:
         return ("refused", str(exc))
-
-
-def same_value(a, b) -> bool:
-    """Equal and of the same type; floats also with the same bits (sign of zero, NaN)."""
-    if type(a) is not type(b):
-        return False
-    if isinstance(a, float):
-        return struct.pack("<d", a) == struct.pack("<d", b) or (math.isnan(a) and math.isnan(b))
-    return a == b
 
 
 def same_values(a, b) -> bool:
