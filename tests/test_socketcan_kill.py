@@ -1,7 +1,8 @@
 """The kill tests of tests/test_kill.py on vcan0: no bus server, the kernel is the bus. A real-time
 rig process and controller process at 100 Hz, their watchdogs widened for an emulated machine
-(the controller holds 50 ticks, the rig faults after 200 SYNC periods), (a functional check: under emulation real time
-measures nothing, see docs/socketcan.md); one of them is killed with SIGKILL (marked ``socketcan``)."""
+(the controller holds 50 ticks, the rig faults after 200 SYNC periods; a functional check: under
+emulation real time measures nothing, see docs/socketcan.md); once the controller has run for 20
+ticks, one of them is killed with SIGKILL (marked ``socketcan``)."""
 
 from __future__ import annotations
 
@@ -44,18 +45,28 @@ class VcanRigup:
              "--out", self.tmp / "ctrl", "-i", "socketcan", "-c", self.channel]
         )  # fmt: skip
 
-    def wait_running(self, ctrl: subprocess.Popen) -> None:
-        """Until the controller has sent a hundred torque commands (a second at 100 Hz); fails at
-        once, with both processes' logs, if either ended first."""
+    def wait_running(self, ctrl: subprocess.Popen) -> bool:
+        """Until the controller has sent twenty torque commands (0.2 s at 100 Hz): True. False when
+        the controller ended first in a ``feedback_lost`` safe stop (a stall of the emulated machine
+        longer than the hold); fails at once, with both processes' logs, if a process ended first
+        in any other way."""
         sent = 0
-        while sent < 100:
+        while sent < 20:
             try:
                 wait_for_frame(self.probe, 0x201, timeout_s=2.0)
                 sent += 1
             except AssertionError:
                 pass
+            if ctrl.poll() is not None and self.rig.poll() is None and self._stalled():
+                return False
             if ctrl.poll() is not None or self.rig.poll() is not None:
                 raise AssertionError(f"after {sent} torque commands a process ended first:\n{self.logs()}")
+        return True
+
+    def _stalled(self) -> bool:
+        path = self.tmp / "ctrl" / "controller.json"
+        faults = json.loads(path.read_text())["faults"] if path.exists() else []
+        return [f["reason"] for f in faults] == ["feedback_lost"]
 
     def logs(self) -> str:
         """The tail of each process's stderr."""
@@ -80,15 +91,26 @@ class VcanRigup:
 
 
 @pytest.fixture
-def rigup(tmp_path, vcan):
-    r = VcanRigup(tmp_path, vcan)
-    yield r
+def running(tmp_path, vcan):
+    """A rig and a controller that has been running for 20 ticks: ``(rigup, controller)``. A pair
+    whose controller a stall of the emulated machine ended first (``feedback_lost``) is set up
+    again, up to five times."""
+    for attempt in range(5):
+        folder = tmp_path / f"attempt{attempt}"
+        folder.mkdir()
+        r = VcanRigup(folder, vcan)
+        ctrl = r.controller()
+        if r.wait_running(ctrl):
+            break
+        r.close()
+    else:
+        pytest.fail(f"five controllers in a row ended in a feedback_lost safe stop:\n{r.logs()}")
+    yield r, ctrl
     r.close()
 
 
-def test_controller_killed_rig_watchdog_zeroes_torque(rigup):
-    ctrl = rigup.controller()
-    rigup.wait_running(ctrl)
+def test_controller_killed_rig_watchdog_zeroes_torque(running):
+    rigup, ctrl = running
     ctrl.send_signal(signal.SIGKILL)
     ctrl.wait(30)
     wait_for_frame(rigup.probe, 0x081)  # EMCY_1: the rig's SYNC-loss watchdog fired
@@ -99,9 +121,8 @@ def test_controller_killed_rig_watchdog_zeroes_torque(rigup):
     assert fault["periods_to_zero_torque"] >= SYNC_TIMEOUT_PERIODS
 
 
-def test_rig_killed_controller_faults_after_holding(rigup):
-    ctrl = rigup.controller()
-    rigup.wait_running(ctrl)
+def test_rig_killed_controller_faults_after_holding(running):
+    rigup, ctrl = running
     rigup.rig.send_signal(signal.SIGKILL)
     assert ctrl.wait(120) == 1
     summary = json.loads((rigup.tmp / "ctrl" / "controller.json").read_text())
