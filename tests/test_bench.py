@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
 import re
 
 import pytest
@@ -96,9 +97,20 @@ def test_bench_json_has_the_lockstep_ratios_and_the_digest_check(quick_bench):
     data = json.loads(out.read_text())
     for key in ("sea_rise_fir", "arm2_atan"):
         assert data["digest_check"][key]["ok"], data["digest_check"][key]
-        assert set(data["lockstep_ticks_per_s_by_bus"][key]) == {"direct", "direct, no trace", "virtual"}
+        assert set(data["lockstep_ticks_per_s_by_bus"][key]) == {
+            "direct",
+            "direct, trace in-process",
+            "direct, no trace",
+            "virtual",
+        }
         assert data["lockstep_vs_raw_bus"][key] > 0 and data["lockstep_vs_raw_bus_cpu"][key] > 0
-        assert 0 <= data["recorder_pct_of_tick"][key] < 100
+        # a median of paired differences: a share of the tick, which noise may push below zero
+        assert -100 < data["recorder_pct_of_tick"][key] < 100
+        assert -100 < data["recorder_in_process_pct_of_tick"][key] < 100
+        inside = data["recorder_loop_thread_us_per_tick"][key]
+        assert set(inside) == {"direct", "direct, trace in-process"} and all(v > 0 for v in inside.values())
+        if os.cpu_count() and len(os.sched_getaffinity(0)) > 1:  # the default recorder used a writer process
+            assert data["trace_writer_cpu_us_per_tick"][key] > 0
     assert "digest check, direct vs virtual: sea_rise_fir identical" in text
 
 

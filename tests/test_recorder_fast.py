@@ -1,73 +1,17 @@
-"""The trace recorder's own candump lines are byte for byte what python-can's CanutilsLogWriter
+"""The trace recorder's own candump lines (in-process; tests/test_trace_writer.py runs the same through
+the writer process) are byte for byte what python-can's CanutilsLogWriter
 writes, for every kind of frame, stamp pattern and rate; its digest and counts are those of the
 frames it was given; it never changes a message."""
 
 from __future__ import annotations
 
-import random
-
 import can
 import pytest
+from trace_support import frames as _frames
+from trace_support import reference as _reference
 
 from canrig.dbc.codec import get_codec
 from canrig.tools.recorder import TraceRecorder, digest_frames
-
-
-def _reference(path, entries, period):
-    """What the recorder did before it formatted lines itself: stamp, then CanutilsLogWriter."""
-    w = can.CanutilsLogWriter(str(path), channel="canrig")
-    syncs, last = 0, -1e-6
-    sync_id = get_codec()["SYNC"].frame_id
-    for msg, tx in entries:
-        t = syncs * period if msg.arbitration_id == sync_id else last
-        if msg.arbitration_id == sync_id:
-            syncs += 1
-        t = max(t, last + 1e-6)
-        last = t
-        copy = can.Message(
-            timestamp=t,
-            arbitration_id=msg.arbitration_id,
-            is_extended_id=msg.is_extended_id,
-            is_remote_frame=msg.is_remote_frame,
-            is_error_frame=msg.is_error_frame,
-            is_fd=msg.is_fd,
-            bitrate_switch=msg.bitrate_switch,
-            error_state_indicator=msg.error_state_indicator,
-            dlc=msg.dlc,
-            data=msg.data,
-            channel="canrig",
-            is_rx=not tx,
-        )
-        w.on_message_received(copy)
-    w.stop()
-
-
-def _frames(seed, ticks, burst_every=0):
-    rng = random.Random(seed)
-    sync_id = get_codec()["SYNC"].frame_id
-    out = []
-    for k in range(ticks):
-        out.append((can.Message(arbitration_id=sync_id, data=bytes([k % 240 + 1]), is_extended_id=False), True))
-        n = rng.choice([1, 2, 3, 5]) + (1200 if burst_every and k % burst_every == 0 else 0)
-        for _ in range(n):
-            kind = rng.random()
-            data = bytes(rng.randrange(256) for _ in range(rng.randrange(9)))
-            if kind < 0.02:
-                msg = can.Message(arbitration_id=rng.randrange(1 << 29), data=data, is_extended_id=True)
-            elif kind < 0.03:
-                msg = can.Message(arbitration_id=0x181, is_remote_frame=True, dlc=4, is_extended_id=False)
-            elif kind < 0.04:
-                msg = can.Message(is_error_frame=True, arbitration_id=0, is_extended_id=False)
-            elif kind < 0.05:
-                msg = can.Message(
-                    arbitration_id=0x181, data=bytes(12), is_fd=True, bitrate_switch=True, is_extended_id=False
-                )
-            else:
-                msg = can.Message(
-                    arbitration_id=rng.choice([0x181, 0x201, 0x281, 0x701, 0x7FF]), data=data, is_extended_id=False
-                )
-            out.append((msg, rng.random() < 0.5))
-    return out
 
 
 @pytest.mark.parametrize("rate_hz", [1000.0, 128.0, 3.0, 7.0, 333.0, 10000.0, 1234.5])
@@ -76,7 +20,7 @@ def test_lines_equal_python_cans_writer(tmp_path, rate_hz, suffix):
     entries = _frames(int(rate_hz), 3000 if rate_hz > 10 else 400, burst_every=997)
     ref = tmp_path / "ref.log"
     _reference(ref, entries, 1.0 / rate_hz)
-    rec = TraceRecorder(tmp_path / suffix, sim_period_s=1.0 / rate_hz)
+    rec = TraceRecorder(tmp_path / suffix, sim_period_s=1.0 / rate_hz, process=False)
     snapshot = [(m.timestamp, m.is_rx, m.channel) for m, _ in entries]
     for msg, tx in entries:
         rec.on_frame(msg, tx)
@@ -100,9 +44,9 @@ def test_long_simulated_time_keeps_the_sixth_decimal(tmp_path):
     for k in range(2000):
         entries.append((can.Message(arbitration_id=sync_id, data=bytes([k % 240 + 1]), is_extended_id=False), True))
         entries += [(can.Message(arbitration_id=0x181, data=bytes(8), is_extended_id=False), False)] * 4
-    rec = TraceRecorder(tmp_path / "t.log", sim_period_s=0.001)
+    rec = TraceRecorder(tmp_path / "t.log", sim_period_s=0.001, process=False)
     rec._syncs = 100_000_000  # as if 1e5 s had passed
-    ref_rec = TraceRecorder(tmp_path / "u.log", sim_period_s=0.001)
+    ref_rec = TraceRecorder(tmp_path / "u.log", sim_period_s=0.001, process=False)
     ref_rec._syncs = 100_000_000
     import canrig.tools.recorder as recorder_module
 
@@ -123,7 +67,7 @@ def test_long_simulated_time_keeps_the_sixth_decimal(tmp_path):
 @pytest.mark.parametrize("suffix", ["t.asc", "t.csv", "t.blf"])
 def test_other_formats_go_through_python_can(tmp_path, suffix):
     entries = _frames(5, 200)
-    rec = TraceRecorder(tmp_path / suffix, sim_period_s=0.001)
+    rec = TraceRecorder(tmp_path / suffix, sim_period_s=0.001, process=False)
     for msg, tx in entries:
         rec.on_frame(msg, tx)
     rec.close()

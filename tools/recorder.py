@@ -10,8 +10,11 @@ records the same frames.
 Lockstep traces are stamped with simulated time (SYNC count x period), so they plot on the
 experiment's time axis; real-time traces with wall time since the recorder started. In real time
 the frames are buffered and written while the loop waits for its next deadline
-(:meth:`service`), so file I/O never delays a tick. Frames the controller sent are marked ``T``,
-the rest ``R``.
+(:meth:`service`), so file I/O never delays a tick. In lockstep, on a machine with two CPUs or
+more, the file is written by a writer process beside the loop (:mod:`canrig.tools.trace_writer`):
+the loop's process keeps the order, the counts and the digest and hands each batch over as the
+digest's bytes, a third of what formatting the lines costs. Frames the controller sent are marked
+``T``, the rest ``R``.
 
 ``trace_digest`` = SHA-256 over, for every frame in order, the 11-bit id as 4 big-endian bytes,
 the DLC as 1 byte and the data bytes. Timestamps are excluded: equal digests mean identical runs.
@@ -28,6 +31,8 @@ from __future__ import annotations
 import gzip
 import hashlib
 import io
+import multiprocessing
+import os
 import time
 from collections import Counter
 from collections.abc import Iterable, Mapping
@@ -37,6 +42,7 @@ from typing import Any, BinaryIO
 import can
 
 from canrig.dbc.codec import get_codec
+from canrig.tools.trace_writer import WriterProcess, encode_batch
 
 __all__ = ["TRACE_FORMATS", "TraceRecorder", "digest_frames", "frame_digest_bytes", "reconcile", "trace_format"]
 
@@ -95,6 +101,14 @@ def reconcile(
     }
 
 
+def _cores() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
 def frame_digest_bytes(msg: can.Message) -> bytes:
     """The bytes a frame contributes to ``trace_digest``."""
     return msg.arbitration_id.to_bytes(4, "big") + bytes((msg.dlc,)) + bytes(msg.data)
@@ -148,7 +162,14 @@ class TraceRecorder:
         time: file I/O never delays a tick); otherwise they are written in batches of
         :attr:`batch` frames as the run goes.
     :param channel: channel name written into the trace.
+    :param process: in simulated time (and not *deferred*), write the file in a writer process
+        (:mod:`canrig.tools.trace_writer`; the same bytes); ``None``: where this process may run
+        on two CPUs or more and is not itself a worker of a process pool (the report's runs, two
+        at a time, share the CPUs already).
     :raises ValueError: for a suffix that is not a trace format (see :func:`trace_format`).
+    :raises OSError: the file cannot be opened for writing.
+    :raises canrig.tools.trace_writer.TraceWriterError: (from a write or :meth:`close`) the writer
+        process failed or wrote other frames than this recorder saw.
 
     Per frame, :meth:`on_frame` only queues the frame (and, in wall-time mode, reads the clock);
     stamping, the digest, the counts, formatting and writing happen per batch. candump lines
@@ -164,13 +185,32 @@ class TraceRecorder:
     batch = 256
 
     def __init__(
-        self, path: str | Path, *, sim_period_s: float | None = None, deferred: bool = False, channel: str = "canrig"
+        self,
+        path: str | Path,
+        *,
+        sim_period_s: float | None = None,
+        deferred: bool = False,
+        channel: str = "canrig",
+        process: bool | None = None,
     ) -> None:
         self.path = Path(path)
         self.format = trace_format(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._raw: BinaryIO | None = None
-        if self.format.endswith(".gz"):
+        #: the writer process (lockstep; see :mod:`canrig.tools.trace_writer`), or None: written here
+        self._process: WriterProcess | None = None
+        #: the writer process's CPU time, s, in all and for the frames alone (after :meth:`close`;
+        #: None when written in-process)
+        self.writer_cpu_s: float | None = None
+        self.writer_frames_cpu_s: float | None = None
+        if process is None:  # a spare CPU: two or more, and not one of a pool sharing them already
+            process = _cores() > 1 and multiprocessing.parent_process() is None
+        if process and sim_period_s is not None and not deferred:
+            with open(self.path, "wb"):  # fail here, naming the file, if it cannot be written
+                pass
+            self._process = WriterProcess(self.path, sim_period_s, channel)
+            self.writer: Any = None
+        elif self.format.endswith(".gz"):
             # gzip without a time stamp in its header: equal runs give byte-identical files
             self._raw = open(self.path, "wb")  # noqa: SIM115 - open until close(), the run's lifetime
             text = io.TextIOWrapper(
@@ -272,6 +312,9 @@ class TraceRecorder:
         """Stamp, digest, count and write *frames* (queued entries, in order)."""
         if not frames:
             return
+        if self._process is not None:
+            self._send(frames)
+            return
         prefix, mid = self._prefix, self._mid
         dbuf = bytearray()
         ids: list[int] = []
@@ -329,6 +372,15 @@ class TraceRecorder:
         self._by_id.update(ids)
         self._written += len(frames)
 
+    def _send(self, frames: list[tuple]) -> None:
+        """Digest and count *frames* here, and send them to the writer process."""
+        assert self._process is not None
+        buf, meta, ids, specials = encode_batch(frames, self._prefix, self._new_prefix)
+        self._process.send(len(frames), buf, meta, specials)
+        self._digest.update(buf)
+        self._by_id.update(ids)
+        self._written += len(frames)
+
     def _stamped(self, t: float, msg: can.Message, tx: bool) -> can.Message:
         """A copy of *msg* as python-can's writers take it: stamped, direction and channel set."""
         return can.Message(
@@ -365,6 +417,15 @@ class TraceRecorder:
     def close(self) -> None:
         """Write what is buffered and flush the file (idempotent)."""
         if self._closed:
+            return
+        if self._process is not None:
+            self._closed = True
+            try:
+                self._write(self._pending)
+                self._pending.clear()
+            finally:
+                self._process.finish(self._written, self._digest.hexdigest())
+            self.writer_cpu_s, self.writer_frames_cpu_s = self._process.cpu_s, self._process.frames_cpu_s
             return
         self._write(self._pending)
         self._pending.clear()

@@ -338,6 +338,7 @@ def _run(
         "file": _trace_name(recorder.path, out_dir),
         "format": recorder.format,
         "frames": recorder.frames,
+        "written_by": "writer process" if recorder.writer_cpu_s is not None else "run",
         "per_message": per_message,
         "reconciliation": reconcile(result.frames_sent, (rig_metrics or {}).get("frames_sent", {}), per_message),
     }

@@ -22,6 +22,7 @@ processes held the core). Ratios are given on both.
 
 from __future__ import annotations
 
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -73,7 +74,8 @@ def _per(t0: tuple[float, float], t1: tuple[float, float], n: int) -> dict[str, 
 
 
 def _min(a: dict[str, float] | None, b: dict[str, float]) -> dict[str, float]:
-    return dict(b) if a is None else {c: min(a[c], b[c]) for c in CLOCKS}
+    """Per figure, the least of two runs' (each figure on its own: the least disturbed)."""
+    return dict(b) if a is None else {c: min(a[c], b[c]) for c in b}
 
 
 def _valid_values(mc: Any) -> tuple:
@@ -147,16 +149,41 @@ def _lockstep_tick_s(
     return _lockstep_run(plant, law, ticks, generic_physics, bus, trace)[0]["wall"]
 
 
+class _TimedRecorder(TraceRecorder):
+    """The trace recorder, timing its own batches on the loop's thread (thread CPU time)."""
+
+    def __init__(self, *args: Any, **kw: Any) -> None:
+        super().__init__(*args, **kw)
+        self.thread_cpu_s = 0.0
+
+    def _write(self, frames: list[tuple]) -> None:
+        t0 = time.thread_time()
+        super()._write(frames)
+        self.thread_cpu_s += time.thread_time() - t0
+
+
 def _lockstep_run(
-    plant: str, law: str, ticks: int, generic_physics: bool = False, bus: str = "direct", trace: bool = True
+    plant: str,
+    law: str,
+    ticks: int,
+    generic_physics: bool = False,
+    bus: str = "direct",
+    trace: bool = True,
+    process: bool | None = None,
 ) -> tuple[dict[str, float], str | None]:
     """Seconds per tick per clock of a lockstep run, and its ``trace_digest`` (``None`` without
-    a trace)."""
+    a trace). With a trace, the figures also hold ``recorder_cpu`` (the recorder's batches on the
+    loop's thread, s per tick) and, with a writer process, ``writer_cpu`` (its CPU time for the
+    frames, s per tick, its start-up left out).
+
+    :param process: the recorder's writer process (``None``: as a run decides, see
+        :class:`TraceRecorder`).
+    """
     r = resolve(None, {"plant": plant, "law": law, "duration_s": ticks / 1000.0})
     spec = BusSpec.direct() if bus == "direct" else BusSpec.virtual()
     ctrl, rig_bus = spec.open(), spec.open()
     with tempfile.TemporaryDirectory() as tmp:
-        rec = TraceRecorder(Path(tmp) / "trace.log", sim_period_s=r.run.period_s) if trace else None
+        rec = _TimedRecorder(Path(tmp) / "trace.log", sim_period_s=r.run.period_s, process=process) if trace else None
         try:
             app = build_app(r.controller)
             node = RigNode(r.rig)
@@ -186,7 +213,12 @@ def _lockstep_run(
     if res.faulted or len(marks) < 2:
         raise RuntimeError(f"bench lockstep {plant}/{law} did not run cleanly: {res.faults}")
     ks = sorted(marks)
-    return _per(marks[ks[0]], marks[ks[-1]], ks[-1] - ks[0]), None if rec is None else rec.trace_digest
+    per = _per(marks[ks[0]], marks[ks[-1]], ks[-1] - ks[0])
+    if rec is not None:
+        per["recorder_cpu"] = rec.thread_cpu_s / res.ticks
+        if rec.writer_frames_cpu_s is not None:
+            per["writer_cpu"] = rec.writer_frames_cpu_s / res.ticks
+    return per, None if rec is None else rec.trace_digest
 
 
 def _enabled_node(plant: str, law: str) -> tuple[Any, RigNode, CommandFrames, FeedbackFrames, Any]:
@@ -271,7 +303,12 @@ PAIRS_LAW = {plant: law for plant, law in PAIRS.values()}
 
 
 #: The lockstep variants of (b), measured round-robin: name -> (bus, trace).
-LOCKSTEP = {"direct": ("direct", True), "direct, no trace": ("direct", False), "virtual": ("virtual", True)}
+LOCKSTEP = {
+    "direct": ("direct", True),
+    "direct, trace in-process": ("direct", "in-process"),
+    "direct, no trace": ("direct", False),
+    "virtual": ("virtual", True),
+}
 #: Targets (issue 14): lockstep on the default bus at most this many times the raw virtual bus.
 RATIO_TARGET = {"sea_rise_fir": 2.0, "arm2_atan": 2.5}
 
@@ -290,15 +327,20 @@ def measure(quick: bool = False) -> dict[str, Any]:
         raw: dict[str, dict[str, float] | None] = {"virtual": None, "direct": None}
         lock: dict[str, dict[str, float] | None] = dict.fromkeys(LOCKSTEP)
         digests: dict[str, set[str]] = {"direct": set(), "virtual": set()}
+        rounds: list[dict[str, dict[str, float]]] = []
         _lockstep_run(plant, law, 200, bus="direct")  # warm-up: imports, codecs, caches
         for _ in range(repeat):  # round-robin: a burst of load elsewhere hits every contender alike
             for bus in raw:
                 raw[bus] = _min(raw[bus], _raw_bus(plant, ticks, bus))
+            rounds.append({})
             for name, (bus, trace) in LOCKSTEP.items():
-                per, digest = _lockstep_run(plant, law, ticks, bus=bus, trace=trace)
+                process = False if trace == "in-process" else None
+                per, digest = _lockstep_run(plant, law, ticks, bus=bus, trace=bool(trace), process=process)
                 lock[name] = _min(lock[name], per)
+                rounds[-1][name] = per
                 if digest is not None:
                     digests[bus].add(digest)
+        out.setdefault("recorder", {})[key] = _paired_recorder(rounds)
         fw = _best(lambda plant=plant, law=law: _firmware_step_s(plant, law, seqs[(plant, law)]), repeat)
         codec_s = _codec_tick_s(plant, repeat)
         phys = _physics_tick_s(plant, repeat)
@@ -329,11 +371,39 @@ def _ratio(m: dict[str, Any], key: str, name: str, clock: str) -> float:
     return m["lockstep"][key][name][clock] / m["raw_bus"][key]["virtual"][clock]
 
 
-def _recorder(m: dict[str, Any], key: str, clock: str) -> tuple[float, float]:
-    """The recorder's cost per tick (s) and its share of the tick: with minus without it."""
-    lk = m["lockstep"][key]
-    cost = max(0.0, lk["direct"][clock] - lk["direct, no trace"][clock])
-    return cost, cost / lk["direct"][clock]
+def _paired_recorder(rounds: list[dict[str, dict[str, float]]]) -> dict[str, dict[str, float]]:
+    """The recorder's cost with minus without it, paired: per round (the runs of one round follow
+    each other, so they share the machine's moment), the traced run's thread CPU per tick minus
+    the untraced one's; the median over the rounds, in s per tick and as a share of the traced tick.
+
+    The least of each across rounds, subtracted, would pair two different moments: on a host whose
+    speed drifts, that difference is mostly noise."""
+    out: dict[str, dict[str, float]] = {}
+    for name in TRACED:
+        cost = [r[name]["cpu"] - r["direct, no trace"]["cpu"] for r in rounds]
+        share = [1.0 - r["direct, no trace"]["cpu"] / r[name]["cpu"] for r in rounds]
+        out[name] = {"s_per_tick": statistics.median(cost), "share": statistics.median(share)}
+    return out
+
+
+def _recorder(m: dict[str, Any], key: str, clock: str, name: str = "direct") -> tuple[float, float]:
+    """The recorder's cost per tick (s) and its share of the tick: with minus without it, the
+    median of the rounds' paired differences (thread CPU; *clock* is kept for the callers)."""
+    del clock
+    r = m["recorder"][key][name]
+    return r["s_per_tick"], r["share"]
+
+
+def _recorder_inside(m: dict[str, Any], key: str, name: str) -> tuple[float, float]:
+    """The recorder's batches on the loop's thread, timed inside the run: s per tick and share of
+    the tick (thread CPU)."""
+    lk = m["lockstep"][key][name]
+    return lk["recorder_cpu"], lk["recorder_cpu"] / lk["cpu"]
+
+
+#: The lockstep rows with a trace on the direct bus: the default (a writer process where the
+#: machine has two CPUs or more) and the recorder writing the file itself.
+TRACED = ("direct", "direct, trace in-process")
 
 
 def to_json(m: dict[str, Any]) -> dict[str, Any]:
@@ -358,12 +428,43 @@ def to_json(m: dict[str, Any]) -> dict[str, Any]:
         },
         "recorder_us_per_tick": {k: round(_recorder(m, k, "cpu")[0] * 1e6, 2) for k in keys},
         "recorder_pct_of_tick": {k: round(_recorder(m, k, "cpu")[1] * 100, 1) for k in keys},
+        "recorder_in_process_us_per_tick": {
+            k: round(_recorder(m, k, "cpu", "direct, trace in-process")[0] * 1e6, 2) for k in keys
+        },
+        "recorder_in_process_pct_of_tick": {
+            k: round(_recorder(m, k, "cpu", "direct, trace in-process")[1] * 100, 1) for k in keys
+        },
+        "recorder_loop_thread_us_per_tick": {
+            k: {n: round(_recorder_inside(m, k, n)[0] * 1e6, 2) for n in TRACED} for k in keys
+        },
+        "recorder_loop_thread_pct_of_tick": {
+            k: {n: round(_recorder_inside(m, k, n)[1] * 100, 1) for n in TRACED} for k in keys
+        },
+        "trace_writer_cpu_us_per_tick": {
+            k: round(m["lockstep"][k]["direct"]["writer_cpu"] * 1e6, 2)
+            if "writer_cpu" in m["lockstep"][k]["direct"]
+            else None
+            for k in keys
+        },
         "digest_check": {k: {"ok": digest_ok(m, k), **m["digest"][k]} for k in keys},
         "firmware_step_us": {law: round(v * 1e6, 2) for law, v in m["firmware"].items()},
         "lockstep_breakdown_us": {
             k: {part: round(v * 1e6, 1) for part, v in b.items()} for k, b in m["breakdown"].items()
         },
     }
+
+
+def _recorder_line(m: dict[str, Any], name: str) -> str:
+    how = "writer process" if name == "direct" else "in-process"
+    parts = []
+    for key in PAIRS:
+        us, pct = _recorder_inside(m, key, name)
+        d_us, d_pct = _recorder(m, key, "cpu", name)
+        parts.append(
+            f"{key} {d_us * 1e6:.1f} us = {d_pct * 100:.1f} % of a tick ({name} minus no trace, "
+            f"median of the rounds), of which {us * 1e6:.1f} us = {pct * 100:.1f} % in its own code"
+        )
+    return f"recorder, {how} (thread CPU of the loop; target < 10 %): " + "; ".join(parts)
 
 
 def table(m: dict[str, Any]) -> str:
@@ -397,14 +498,14 @@ def table(m: dict[str, Any]) -> str:
                     f"direct {1 / m['raw_bus'][key]['direct']['wall']:.0f}/s"
                     for key in PAIRS
                 ),
-                "recorder (direct minus direct, no trace; thread CPU): "
+                *(_recorder_line(m, name) for name in TRACED),
+                "trace writer process (its CPU for the frames, start-up left out, on another core): "
                 + "; ".join(
-                    "{} {:.1f} us = {:.1f} % of a tick".format(
-                        key, *(x * y for x, y in zip(_recorder(m, key, "cpu"), (1e6, 100)))
-                    )
+                    f"{key} {m['lockstep'][key]['direct']['writer_cpu'] * 1e6:.1f} us/tick"
+                    if "writer_cpu" in m["lockstep"][key]["direct"]
+                    else f"{key} none (one CPU: the recorder writes in-process)"
                     for key in PAIRS
-                )
-                + " (target < 10 %)",
+                ),
                 "digest check, direct vs virtual: "
                 + "; ".join(
                     f"{key} {'identical' if digest_ok(m, key) else 'DIFFERENT'} "

@@ -1,0 +1,174 @@
+"""The lockstep recorder's writer process (tools/trace_writer.py): the file it writes is the one
+the recorder writes in-process, for every format and kind of frame; it is stopped at close; a
+writer that dies or a stream cut short is reported, naming the file, and loses what was sent."""
+
+from __future__ import annotations
+
+import gzip
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import can
+import pytest
+from trace_support import frames as _frames
+from trace_support import reference as _reference
+
+from canrig.tools.recorder import TraceRecorder, digest_frames
+from canrig.tools.trace_writer import HEADER, TraceWriterError
+
+
+def _record(path, entries, period, process):
+    rec = TraceRecorder(path, sim_period_s=period, process=process)
+    for msg, tx in entries:
+        rec.on_frame(msg, tx)
+    rec.close()
+    return rec
+
+
+def _text(path):
+    data = path.read_bytes()
+    return gzip.decompress(data) if path.suffix == ".gz" else data
+
+
+def _read_back(path):
+    return [
+        (
+            b.timestamp,
+            b.arbitration_id,
+            b.is_extended_id,
+            b.is_remote_frame,
+            b.is_error_frame,
+            b.is_fd,
+            b.dlc,
+            bytes(b.data),
+            b.is_rx,
+        )
+        for b in can.LogReader(str(path))
+    ]
+
+
+@pytest.mark.parametrize("rate_hz", [1000.0, 128.0, 7.0])
+@pytest.mark.parametrize("suffix", ["t.log", "t.log.gz", "t.csv", "t.asc", "t.blf"])
+def test_the_writer_process_writes_the_in_process_file(tmp_path, rate_hz, suffix):
+    """Every kind of frame (extended, remote, error and FD frames among them) and stamp pattern."""
+    entries = _frames(int(rate_hz) + 3, 2000 if rate_hz > 10 else 300, burst_every=701)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a, b = tmp_path / "a" / suffix, tmp_path / "b" / suffix
+    child = _record(a, entries, 1.0 / rate_hz, process=True)
+    here = _record(b, entries, 1.0 / rate_hz, process=False)
+    assert child.writer_cpu_s is not None and here.writer_cpu_s is None  # the child really wrote it
+    if suffix in ("t.asc", "t.blf"):  # their headers carry the wall-clock time of writing
+        assert _read_back(a) == _read_back(b) and len(_read_back(a)) == len(entries)
+    else:
+        assert _text(a) == _text(b)
+    assert child.trace_digest == here.trace_digest == digest_frames(m for m, _ in entries)
+    assert child.counts == here.counts and child.frames == len(entries)
+    if suffix in ("t.log", "t.log.gz"):
+        _reference(tmp_path / "ref.log", entries, 1.0 / rate_hz)
+        assert _text(a) == (tmp_path / "ref.log").read_bytes()
+
+
+def test_real_time_and_single_core_record_in_process(tmp_path):
+    assert TraceRecorder(tmp_path / "w.log", deferred=True)._process is None  # wall time
+    rec = TraceRecorder(tmp_path / "s.log", sim_period_s=0.001, process=False)
+    assert rec._process is None
+    rec.close()
+
+
+def test_the_writer_is_stopped_at_close(tmp_path):
+    rec = TraceRecorder(tmp_path / "t.log", sim_period_s=0.001, process=True)
+    proc = rec._process._proc
+    assert proc.poll() is None
+    rec.close()
+    assert proc.returncode == 0
+    rec.close()  # idempotent
+
+
+def test_a_writer_that_dies_is_reported_naming_the_file(tmp_path):
+    path = tmp_path / "t.log"
+    rec = TraceRecorder(path, sim_period_s=0.001, process=True)
+    os.kill(rec._process.pid, signal.SIGKILL)
+    rec._process._proc.wait(timeout=30)
+    with pytest.raises(TraceWriterError, match=str(path)):
+        for msg, tx in _frames(3, 2000):  # a 1 MiB pipe: the death shows once it is written to
+            rec.on_frame(msg, tx)
+        rec.close()
+    with pytest.raises(TraceWriterError, match=r"failed|ended"):
+        rec._process.finish(rec.frames, rec.trace_digest, timeout_s=10)
+
+
+def test_a_stream_cut_short_keeps_what_came_and_says_so(tmp_path):
+    """What the writer sees when the run is killed inside a batch."""
+    path = tmp_path / "t.log"
+    full = TraceRecorder(tmp_path / "full.log", sim_period_s=0.001, process=False)
+    entries = _frames(5, 100, burst_every=0)
+    head = [
+        e for e in entries if not (e[0].is_extended_id or e[0].is_remote_frame or e[0].is_error_frame or e[0].is_fd)
+    ]
+    head = head[:300]
+    stream = bytearray()
+    for k in range(0, 300, 100):
+        batch = head[k : k + 100]
+        buf, meta = bytearray(), bytearray()
+        for msg, tx in batch:
+            buf += msg.arbitration_id.to_bytes(4, "big") + bytes((msg.dlc,)) + msg.data
+            meta.append(len(msg.data) | (0x80 if tx else 0))
+            if k < 200:
+                full.on_frame(msg, tx)
+        stream += HEADER.pack(len(batch), len(buf), 0) + buf + meta
+    cut = bytes(stream[: len(stream) - 7])  # the third batch loses its last bytes
+    done = subprocess.run(
+        [sys.executable, "-m", "canrig.tools.trace_writer", str(path), "--sim-period-s", "0.001"],
+        input=cut,
+        capture_output=True,
+        timeout=120,
+    )
+    full.close()
+    assert done.returncode == 1
+    assert "ended inside a batch" in json.loads(done.stdout.decode().strip().splitlines()[-1])["error"]
+    assert path.read_bytes() == (tmp_path / "full.log").read_bytes()  # the two whole batches, kept
+
+
+def test_bad_arguments_name_the_option():
+    done = subprocess.run(
+        [sys.executable, "-m", "canrig.tools.trace_writer", "t.log", "--sim-period-s", "fast"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2 and "--sim-period-s" in done.stderr
+
+
+def _writers_of(pid):
+    """PIDs of running trace writer processes started by process *pid*."""
+    found = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as fh:
+                ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{d}/cmdline", "rb") as fh:
+                cmd = fh.read()
+        except OSError:
+            continue
+        if ppid == pid and b"canrig.tools.trace_writer" in cmd:
+            found.append(int(d))
+    return found
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="one CPU: lockstep runs write their trace themselves")
+def test_a_lockstep_run_writes_through_a_writer_process_and_stops_it(tmp_path):
+    from canrig.tools.cli.main import main
+
+    out = tmp_path / "run"
+    assert main(["run", "--duration", "0.5", "--out", str(out), "--quiet"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["trace"]["written_by"] == "writer process"
+    frames = list(can.LogReader(str(out / "trace.log")))
+    assert len(frames) == m["trace"]["frames"] and digest_frames(frames) == m["trace_digest"]
+    assert _writers_of(os.getpid()) == []  # stopped and reaped
