@@ -172,3 +172,61 @@ def test_a_lockstep_run_writes_through_a_writer_process_and_stops_it(tmp_path):
     frames = list(can.LogReader(str(out / "trace.log")))
     assert len(frames) == m["trace"]["frames"] and digest_frames(frames) == m["trace_digest"]
     assert _writers_of(os.getpid()) == []  # stopped and reaped
+
+
+def _plain(seed, ticks, burst_every=0):
+    """SYNC-led ticks of plain frames (standard ids, classic data frames), after a few SDO frames."""
+    import random
+
+    from canrig.dbc.codec import get_codec
+
+    rng = random.Random(seed)
+    sync_id = get_codec()["SYNC"].frame_id
+    out = [(can.Message(arbitration_id=0x601, data=bytes(8), is_extended_id=False), True)] * 7
+    for k in range(ticks):
+        out.append((can.Message(arbitration_id=sync_id, data=bytes([k % 240 + 1]), is_extended_id=False), True))
+        for _ in range(rng.choice([1, 2, 3, 5]) + (1200 if burst_every and k % burst_every == 0 else 0)):
+            data = bytes(rng.randrange(256) for _ in range(rng.randrange(9)))
+            fid = rng.choice([0x181, 0x201, 0x281, 0x701, 0x7FF, 0x0])
+            out.append((can.Message(arbitration_id=fid, data=data, is_extended_id=False), rng.random() < 0.5))
+    return out
+
+
+@pytest.mark.parametrize("burst_every", [0, 997])
+@pytest.mark.parametrize("rate_hz", [1000.0, 128.0, 7.0, 333.0, 10000.0, 1234.5, 1e6])
+def test_batches_formatted_at_once_are_python_cans_lines(tmp_path, rate_hz, burst_every):
+    """Plain frames: the writer formats whole batches with numpy (tools/candump_batch.py) where it
+    can prove the stamps, frame by frame where not (128 Hz and 1234.5 Hz stamps sit near half
+    microseconds, 1 MHz SYNCs 1 us apart); either way python-can's bytes."""
+    entries = _plain(int(rate_hz) + burst_every, 3000, burst_every)
+    rec = _record(tmp_path / "t.log", entries, 1.0 / rate_hz, process=True)
+    _reference(tmp_path / "ref.log", entries, 1.0 / rate_hz)
+    assert (tmp_path / "t.log").read_bytes() == (tmp_path / "ref.log").read_bytes()
+    assert rec.trace_digest == digest_frames(m for m, _ in entries) and rec.frames == len(entries)
+    if rate_hz in (1000.0, 10000.0):
+        assert rec._process.frames_at_once > 0.9 * len(entries)  # the fast path ran
+
+
+def test_batches_at_once_late_in_a_long_run(tmp_path, monkeypatch):
+    """At 2e4 s of simulated time, against every stamp formatted from its float."""
+    import canrig.tools.recorder as recorder_module
+    from canrig.tools.trace_writer import encode_batch
+
+    entries = _plain(9, 3000)
+    fast = TraceRecorder(tmp_path / "a.log", sim_period_s=0.001, process=False)
+    slow = TraceRecorder(tmp_path / "b.log", sim_period_s=0.001, process=False)
+    fast._syncs = slow._syncs = 20_000_000
+    for k in range(0, len(entries), 256):
+        batch = entries[k : k + 256]
+        buf, meta, _ids, _sp = encode_batch(batch, fast._prefix, fast._new_prefix)
+        if not fast.write_plain(bytes(buf), bytes(meta)):
+            for msg, tx in batch:
+                fast.on_frame(msg, tx)
+    fast.close()
+    assert fast.frames_at_once > 0.9 * len(entries)
+    monkeypatch.setattr(recorder_module._TimeText, "split", staticmethod(lambda t, text: (None, 0)))
+    for msg, tx in entries:
+        slow.on_frame(msg, tx)
+    slow.close()
+    assert (tmp_path / "a.log").read_bytes() == (tmp_path / "b.log").read_bytes()
+    assert fast.trace_digest == slow.trace_digest

@@ -35,70 +35,19 @@ import multiprocessing
 import os
 import time
 from collections import Counter
-from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, BinaryIO
 
 import can
 
 from canrig.dbc.codec import get_codec
+from canrig.tools.candump_batch import CandumpBatch
+from canrig.tools.trace_files import TRACE_FORMATS, digest_frames, frame_digest_bytes, reconcile, trace_format
 from canrig.tools.trace_writer import WriterProcess, encode_batch
 
 __all__ = ["TRACE_FORMATS", "TraceRecorder", "digest_frames", "frame_digest_bytes", "reconcile", "trace_format"]
 
-#: Trace formats a run can record, by suffix (python-can's writers, chosen by :func:`can.Logger`).
-TRACE_FORMATS: dict[str, str] = {
-    ".log": "candump log (python-can CanutilsLogWriter)",
-    ".asc": "Vector ASC",
-    ".blf": "Vector BLF (compressed binary)",
-    ".csv": "python-can CSV",
-}
-
 _TEXT_WRITERS = {".log": can.CanutilsLogWriter, ".asc": can.ASCWriter, ".csv": can.CSVWriter}
-
-
-def trace_format(path: str | Path) -> str:
-    """The format suffix of trace file *path*: one of :data:`TRACE_FORMATS`, ``.gz`` appended for a
-    compressed text format (``.log.gz``, ``.asc.gz``, ``.csv.gz``).
-
-    :raises ValueError: for any other suffix (the message lists the valid ones).
-    """
-    suffixes = [s.lower() for s in Path(path).suffixes]
-    compressed = bool(suffixes) and suffixes[-1] == ".gz"
-    base = (suffixes[-2] if len(suffixes) >= 2 else "") if compressed else (suffixes[-1] if suffixes else "")
-    if base in TRACE_FORMATS and not (compressed and base == ".blf"):
-        return base + (".gz" if compressed else "")
-    valid = ", ".join([*list(TRACE_FORMATS), ".log.gz", ".asc.gz", ".csv.gz"])
-    raise ValueError(
-        f"trace file {str(path)!r}: unknown format {''.join(Path(path).suffixes) or '(no suffix)'!r} (valid: {valid})"
-    )
-
-
-def reconcile(
-    controller_sent: Mapping[str, int], rig_sent: Mapping[str, int], recorded: Mapping[str, int]
-) -> dict[str, Any]:
-    """Frames counted where they were sent (controller, rig) against frames recorded, per message.
-
-    :returns: ``controller_sent``, ``rig_sent``, ``sent`` (their sum), ``recorded``, ``ok`` (every
-        message's sent count equals its recorded count) and ``mismatches`` (``{name: {sent,
-        recorded}}`` for the messages that differ; empty when ``ok``).
-    """
-    names = set(controller_sent) | set(rig_sent) | set(recorded)
-    mismatches = {}
-    for name in sorted(names):
-        sent = controller_sent.get(name, 0) + rig_sent.get(name, 0)
-        rec = recorded.get(name, 0)
-        if sent != rec:
-            mismatches[name] = {"sent": sent, "recorded": rec}
-    c, r = sum(controller_sent.values()), sum(rig_sent.values())
-    return {
-        "controller_sent": c,
-        "rig_sent": r,
-        "sent": c + r,
-        "recorded": sum(recorded.values()),
-        "ok": not mismatches,
-        "mismatches": mismatches,
-    }
 
 
 def _cores() -> int:
@@ -107,19 +56,6 @@ def _cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         return os.cpu_count() or 1
-
-
-def frame_digest_bytes(msg: can.Message) -> bytes:
-    """The bytes a frame contributes to ``trace_digest``."""
-    return msg.arbitration_id.to_bytes(4, "big") + bytes((msg.dlc,)) + bytes(msg.data)
-
-
-def digest_frames(frames: Iterable[can.Message]) -> str:
-    """``trace_digest`` of *frames* (hex)."""
-    h = hashlib.sha256()
-    for msg in frames:
-        h.update(frame_digest_bytes(msg))
-    return h.hexdigest()
 
 
 #: "000" .. "999"
@@ -246,6 +182,10 @@ class TraceRecorder:
         self._closed = False
         #: write when this many frames are queued (never, when deferred: service() writes)
         self._limit = float("inf") if deferred else self.batch
+        #: whole batches formatted at once (:meth:`write_plain`), made when first needed
+        self._batcher: CandumpBatch | None = None
+        #: frames :meth:`write_plain` formatted at once
+        self.frames_at_once = 0
         if sim_period_s is None:
             self.on_frame = self._on_frame_wall  # type: ignore[method-assign]
 
@@ -380,6 +320,38 @@ class TraceRecorder:
         self._digest.update(buf)
         self._by_id.update(ids)
         self._written += len(frames)
+
+    def write_plain(self, frame_bytes: bytes, meta: bytes) -> bool:
+        """Write a batch given as the writer process's stream carries it (:mod:`~canrig.tools.
+        trace_writer`), all at once (:class:`~canrig.tools.candump_batch.CandumpBatch`), leaving
+        the stamps' state as :meth:`_write` would; ``False`` (nothing written) when it must go
+        frame by frame: not candump in simulated time, a frame not plain, or stamps not provable."""
+        period = self.sim_period_s
+        if not self._candump or period is None or self._process is not None:
+            return False
+        if self._batcher is None:
+            self._batcher = CandumpBatch(self.channel, self._sync_id)
+        if self._pending:  # what came frame by frame goes first
+            self._write(self._pending)
+            self._pending.clear()
+        head = self._head
+        last_us = None if head is None else int(head.replace(".", "")) * 1000 + self._low
+        b = self._batcher.lines(frame_bytes, meta, self._syncs, period, self._last_t, last_us)
+        if b is None:
+            return False
+        self.writer.file.write(b.text)
+        self._digest.update(frame_bytes)
+        self._by_id.update(b.counts)
+        self._written += b.frames
+        self._syncs += b.syncs
+        last = (self._syncs - 1) * period if b.syncs else self._last_t
+        for _ in range(b.after_last_sync):  # the same float additions as _write's
+            last += 1e-6
+        self._last_t = last
+        sec, frac = divmod(b.last_us, 1_000_000)
+        self._head, self._low = f"{sec}.{frac // 1000:03d}", frac % 1000
+        self.frames_at_once += b.frames
+        return True
 
     def _stamped(self, t: float, msg: can.Message, tx: bool) -> can.Message:
         """A copy of *msg* as python-can's writers take it: stamped, direction and channel set."""

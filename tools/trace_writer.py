@@ -25,8 +25,9 @@ Stream (the process's standard input), per batch::
     specials pickle of a list of the fields of those frames, in order
 
 Answer (standard output, one JSON line): ``{"frames": N, "trace_digest": hex, "cpu_s": s,
-"frames_cpu_s": s}`` (its CPU time in all, and from the first frame on), or ``{"error": "..."}``
-(exit status 1).
+"frames_cpu_s": s, "frames_at_once": N}`` (its CPU time in all, and from the first frame on; the
+frames it formatted a batch at a time, :mod:`canrig.tools.candump_batch`), or
+``{"error": "..."}`` (exit status 1).
 
 Run as ``python -m canrig.tools.trace_writer PATH --sim-period-s S [--channel NAME]``.
 """
@@ -45,12 +46,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["HEADER", "SPECIAL", "TraceWriterError", "WriterProcess", "encode_batch", "main", "special_fields"]
+__all__ = ["GATHER", "HEADER", "SPECIAL", "TraceWriterError", "WriterProcess", "encode_batch", "main", "special_fields"]
 
 #: A batch's header: frames, frame bytes, specials bytes.
 HEADER = struct.Struct("<III")
 #: The meta byte of a frame whose fields travel in the specials.
 SPECIAL = 0x7F
+#: Plain frames the writer gathers before formatting them at once.
+GATHER = 4096
 #: Linux fcntl: set a pipe's capacity (1 MiB lets the loop run ahead while the writer starts).
 _F_SETPIPE_SZ = 1031
 _PIPE_BYTES = 1 << 20
@@ -135,6 +138,8 @@ class WriterProcess:
         #: the writer's CPU time, s, in all and from its first frame on (known after :meth:`finish`)
         self.cpu_s: float | None = None
         self.frames_cpu_s: float | None = None
+        #: frames the writer formatted at once (tools/candump_batch.py), known after :meth:`finish`
+        self.frames_at_once = 0
 
     @property
     def pid(self) -> int:
@@ -178,6 +183,7 @@ class WriterProcess:
             )
         self.cpu_s = float(answer.get("cpu_s", 0.0))
         self.frames_cpu_s = float(answer.get("frames_cpu_s", 0.0))
+        self.frames_at_once = int(answer.get("frames_at_once", 0))
         if answer.get("frames") != frames or answer.get("trace_digest") != trace_digest:
             raise TraceWriterError(
                 f"trace file {self.path}: the writer process wrote {answer.get('frames')} frames (digest "
@@ -269,17 +275,46 @@ def main(argv: list[str] | None = None) -> int:
     from canrig.tools.recorder import TraceRecorder
 
     rec: TraceRecorder | None = None
+    plain: list[tuple[bytes, bytes]] = []  # consecutive batches of plain frames, not written yet
     stdin = sys.stdin.buffer
     try:
         rec = TraceRecorder(args.path, sim_period_s=args.sim_period_s, channel=args.channel, process=False)
         on_frame = rec.on_frame
         started_cpu_s = time.process_time()  # the interpreter's start and the imports, before any frame
+
+        def write_plain() -> None:
+            """The gathered plain batches as one (numpy's calls cost per call, not per frame);
+            where that is refused, batch by batch, and a batch refused frame by frame."""
+            assert rec is not None
+            batches = list(plain)
+            plain.clear()
+            if len(batches) > 1 and rec.write_plain(b"".join(b for b, _ in batches), b"".join(m for _, m in batches)):
+                return
+            for frame_bytes, meta in batches:
+                if not rec.write_plain(frame_bytes, meta):
+                    for msg, tx in _entries(frame_bytes + meta, len(meta), len(frame_bytes), 0):
+                        on_frame(msg, tx)
+
+        gathered = 0
         while head := stdin.read(HEADER.size):
             if len(head) != HEADER.size:
                 raise EOFError("the trace stream ended inside a batch header")
             frames, nbytes, nspecial = HEADER.unpack(head)
-            for msg, tx in _entries(_read(stdin, nbytes + frames + nspecial), frames, nbytes, nspecial):
+            body = _read(stdin, nbytes + frames + nspecial)
+            if not nspecial:
+                plain.append((body[:nbytes], body[nbytes : nbytes + frames]))
+                gathered += frames
+                if gathered >= GATHER:
+                    write_plain()
+                    gathered = 0
+                continue
+            if plain:
+                write_plain()
+                gathered = 0
+            for msg, tx in _entries(body, frames, nbytes, nspecial):
                 on_frame(msg, tx)
+        if plain:
+            write_plain()
         rec.close()
         cpu_s = time.process_time()
         answer: dict[str, Any] = {
@@ -287,12 +322,15 @@ def main(argv: list[str] | None = None) -> int:
             "trace_digest": rec.trace_digest,
             "cpu_s": cpu_s,
             "frames_cpu_s": cpu_s - started_cpu_s,
+            "frames_at_once": rec.frames_at_once,
         }
         code = 0
     except Exception as exc:  # noqa: BLE001 - reported to the recorder, which raises it
         if rec is not None:
             with contextlib.suppress(Exception):
-                rec.close()  # keep what was written
+                if plain:
+                    write_plain()  # keep every whole batch that came
+                rec.close()
         answer, code = {"error": f"{type(exc).__name__}: {exc}"}, 1
     sys.stdout.write(json.dumps(answer) + "\n")
     sys.stdout.flush()
