@@ -124,3 +124,34 @@ def test_bench_sweep_compares_workers_side_by_side(tmp_path):
     assert set(data["sweep_runs_per_s"]) == {"local, 1 worker", "local, 2 workers", "dask LocalCluster, 2 workers"}
     assert all(c["identical_rows"] for c in data["sweep_scaling"]["contenders"].values())
     assert "sweep scaling" in printed.getvalue()
+
+
+def test_bench_recorder_pairs_every_contender(tmp_path):
+    """canrig bench --recorder: paired rounds; the figures are there and the traces agree."""
+    out = tmp_path / "rec.json"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(["bench", "--recorder", "--quick", "--rounds", "2", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    paired = data["recorder_paired"]
+    assert paired["rounds"] == 2
+    for key in ("sea_rise_fir", "arm2_atan"):
+        assert data["digest_check"][key]["ok"]
+        s = paired[key]
+        assert set(s["share_pct"]) == {"in-process", "writer process"} and len(s["share_pct"]["in-process"]) == 3
+        assert 0 <= s["writer_vs_in_process"]["writer_cheaper_rounds"] <= 2
+        assert all(v > 0 for v in s["own_code_pct"].values())
+    assert "the trace recorder's cost, paired: 2 rounds" in printed.getvalue()
+
+
+@pytest.mark.parametrize(
+    ("argv", "says"),
+    [
+        (["--rounds", "3"], "needs --recorder"),
+        (["--recorder", "--rounds", "0"], "at least 1"),
+        (["--recorder", "--sweep"], "pick one"),
+    ],
+)
+def test_bench_recorder_flags_are_checked(argv, says, capsys):
+    assert main(["bench", *argv]) == 2
+    assert says in capsys.readouterr().err

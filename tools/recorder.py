@@ -189,6 +189,11 @@ class TraceRecorder:
         if sim_period_s is None:
             self.on_frame = self._on_frame_wall  # type: ignore[method-assign]
 
+    def wait_ready(self) -> None:
+        """With a writer process: wait until it has started (nothing to wait for otherwise)."""
+        if self._process is not None:
+            self._process.wait_ready()
+
     @property
     def direct_queue(self) -> list[tuple[can.Message, bool]] | None:
         """The queue itself, for a loop that appends ``(msg, tx)`` without calling :meth:`on_frame`

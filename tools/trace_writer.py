@@ -24,7 +24,8 @@ Stream (the process's standard input), per batch::
              0x7F: not plain (extended id, remote, error or FD frame), its fields in specials
     specials pickle of a list of the fields of those frames, in order
 
-Answer (standard output, one JSON line): ``{"frames": N, "trace_digest": hex, "cpu_s": s,
+Answer (standard output, JSON lines): ``{"ready": true}`` once started (its imports done, the file
+open), and at the end ``{"frames": N, "trace_digest": hex, "cpu_s": s,
 "frames_cpu_s": s, "frames_at_once": N}`` (its CPU time in all, and from the first frame on; the
 frames it formatted a batch at a time, :mod:`canrig.tools.candump_batch`), or
 ``{"error": "..."}`` (exit status 1).
@@ -140,6 +141,21 @@ class WriterProcess:
         self.frames_cpu_s: float | None = None
         #: frames the writer formatted at once (tools/candump_batch.py), known after :meth:`finish`
         self.frames_at_once = 0
+
+    def wait_ready(self, timeout_s: float = 60.0) -> None:
+        """Wait until the writer has started (its interpreter, its imports, the file open), e.g.
+        so that a measurement of the loop does not include the writer's start on the other core.
+
+        :raises TraceWriterError: it ended or did not get ready within *timeout_s*.
+        """
+        import select
+
+        out = self._proc.stdout
+        assert out is not None
+        ready, _, _ = select.select([out], [], [], timeout_s)
+        line = out.readline() if ready else b""
+        if not line.strip().startswith(b'{"ready"'):
+            raise TraceWriterError(f"trace file {self.path}: the writer process did not start: {self._reason()}")
 
     @property
     def pid(self) -> int:
@@ -279,6 +295,8 @@ def main(argv: list[str] | None = None) -> int:
     stdin = sys.stdin.buffer
     try:
         rec = TraceRecorder(args.path, sim_period_s=args.sim_period_s, channel=args.channel, process=False)
+        sys.stdout.write(json.dumps({"ready": True}) + "\n")  # imported, file open (WriterProcess.wait_ready)
+        sys.stdout.flush()
         on_frame = rec.on_frame
         started_cpu_s = time.process_time()  # the interpreter's start and the imports, before any frame
 

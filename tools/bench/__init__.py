@@ -18,6 +18,7 @@ from typing import Any
 import cantools
 
 from canrig.tools.bench import ablation, closedloop, codec, load, sweepscale
+from canrig.tools.bench import recorder as recorder_bench
 from canrig.tools.bench.timing import FULL, QUICK
 
 __all__ = ["BenchResult", "run_bench"]
@@ -35,8 +36,16 @@ class BenchResult:
         return "\n\n".join(self.tables)
 
 
-def run_bench(quick: bool = False, note: Callable[[str], None] | None = None, sweep: bool = False) -> BenchResult:
-    """Run every section (with *sweep*: the sweep's scaling only, :mod:`canrig.tools.bench.sweepscale`).
+def run_bench(
+    quick: bool = False,
+    note: Callable[[str], None] | None = None,
+    sweep: bool = False,
+    recorder: bool = False,
+    rounds: int | None = None,
+) -> BenchResult:
+    """Run every section (with *sweep*: the sweep's scaling only, :mod:`canrig.tools.bench.sweepscale`;
+    with *recorder*: the trace recorder's paired cost only, :mod:`canrig.tools.bench.recorder`, in
+    *rounds* rounds per plant).
 
     :param quick: fewer, shorter repeats (:data:`canrig.tools.bench.timing.QUICK`).
     :param note: called with a short label as each section starts (progress display).
@@ -58,7 +67,15 @@ def run_bench(quick: bool = False, note: Callable[[str], None] | None = None, sw
         ("what each optimisation buys", ablation, lambda: ablation.measure(quick)),
         ("bus load", load, load.measure),
     )
-    if sweep:
+    if recorder:
+        sections = (
+            (
+                "the trace recorder's cost, paired rounds",
+                recorder_bench,
+                lambda: recorder_bench.measure(quick, rounds),
+            ),
+        )
+    elif sweep:
         sections = (
             (
                 "sweep scaling: 1 and 2 local workers, 2-worker Dask LocalCluster",

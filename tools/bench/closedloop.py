@@ -184,6 +184,8 @@ def _lockstep_run(
     ctrl, rig_bus = spec.open(), spec.open()
     with tempfile.TemporaryDirectory() as tmp:
         rec = _TimedRecorder(Path(tmp) / "trace.log", sim_period_s=r.run.period_s, process=process) if trace else None
+        if rec is not None:
+            rec.wait_ready()  # a writer process's start (~0.3 s of CPU) is not a per-tick cost
         try:
             app = build_app(r.controller)
             node = RigNode(r.rig)

@@ -28,6 +28,11 @@ Measure, side by side in one run:
       1 Mbit/s, computed from the DBC.
 --sweep measures instead canrig sweep's runs per second with 1 and 2 local workers and with a
 2-worker Dask LocalCluster, side by side (the same drawn plants; their rows must be identical).
+--recorder measures instead what the trace recorder costs a lockstep tick, in paired rounds (no
+trace, the recorder in-process, the recorder with its writer process, one right after the other
+in a rotating order; --rounds N per plant, default 12, 10 000 ticks each; about 2 minutes): the
+medians and quartiles of its share of the tick, its own code's share, the writer's tick against
+the in-process one, and the digest check.
 Prints tables; --json FILE writes the numbers (lockstep_ticks_per_s, raw_bus_ticks_per_s,
 firmware_step_us, codec_speedup, bus_load_pct, ...). Nothing is asserted: the numbers move with
 the load on the machine. --quick takes about 10 s, the full bench about a minute.
@@ -48,6 +53,12 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="instead: canrig sweep's throughput with 1 and 2 local workers and a 2-worker Dask LocalCluster",
     )
+    p.add_argument(
+        "--recorder",
+        action="store_true",
+        help="instead: the trace recorder's cost per lockstep tick, in paired rounds (in-process and writer process)",
+    )
+    p.add_argument("--rounds", type=int, metavar="N", help="with --recorder: paired rounds per plant (default 12)")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
     p.set_defaults(func=_main)
 
@@ -57,13 +68,17 @@ def _main(args: argparse.Namespace) -> int:
 
     if args.json is not None and not args.json.parent.is_dir():
         raise UsageError(f"--json {args.json}: directory {args.json.parent} does not exist")
+    if args.recorder and args.sweep:
+        raise UsageError("--recorder and --sweep: pick one")
+    if args.rounds is not None and (not args.recorder or args.rounds < 1):
+        raise UsageError(f"--rounds {args.rounds}: needs --recorder and a count of at least 1")
     verbose = sys.stderr.isatty()
 
     def note(label: str) -> None:
         if verbose:
             print(f"bench: {label} ...", file=sys.stderr, flush=True)
 
-    result = run_bench(quick=args.quick, note=note, sweep=args.sweep)
+    result = run_bench(quick=args.quick, note=note, sweep=args.sweep, recorder=args.recorder, rounds=args.rounds)
     print(result.text())
     print(f"\nbench {'--quick ' if args.quick else ''}took {result.data['bench']['elapsed_s']:.1f} s")
     if args.json is not None:
