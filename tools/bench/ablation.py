@@ -13,7 +13,7 @@ from contextlib import nullcontext
 from typing import Any
 
 from canrig.dbc.codec import default_backend
-from canrig.tools.bench.closedloop import PAIRS, _lockstep_tick_s
+from canrig.tools.bench.lockstep import PAIRS, _lockstep_tick_s
 from canrig.tools.bench.report import grid
 
 __all__ = ["VARIANTS", "measure", "table", "to_json"]

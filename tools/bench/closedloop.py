@@ -22,10 +22,7 @@ processes held the core). Ratios are given on both.
 
 from __future__ import annotations
 
-import statistics
-import tempfile
 import time
-from pathlib import Path
 from typing import Any
 
 import can
@@ -38,24 +35,15 @@ from canrig.firmware_py.apps import APPS, laws_for
 from canrig.firmware_py.config import build_app
 from canrig.firmware_py.decode import FeedbackFrames
 from canrig.firmware_py.encode import CommandFrames
-from canrig.firmware_py.loop import LockstepLoop
 from canrig.rig_sim.integrate import integrate
 from canrig.rig_sim.node import RigNode
-from canrig.rig_sim.service import RigService
+from canrig.tools.bench.lockstep import PAIRS, _lockstep_run, _min, _now, _per
+from canrig.tools.bench.recorder import TRACED, _paired_recorder, _recorder, _recorder_inside, _recorder_line
 from canrig.tools.bench.report import grid
 from canrig.tools.buses import BusSpec
-from canrig.tools.recorder import TraceRecorder
 from canrig.tools.runconfig import resolve
-from canrig.tools.samples import SampleStream
 
 __all__ = ["LOCKSTEP", "PAIRS", "RATIO_TARGET", "digest_ok", "measure", "table", "to_json"]
-
-#: The closed loops of (a) and (b): JSON key -> (plant, law).
-PAIRS = {"sea_rise_fir": ("sea", "rise-fir"), "arm2_atan": ("arm2", "atan")}
-
-
-#: The two clocks every figure is taken on.
-CLOCKS = ("wall", "cpu")
 
 
 def _best(fn, repeat: int) -> float:
@@ -63,19 +51,6 @@ def _best(fn, repeat: int) -> float:
     for _ in range(repeat):
         best = min(best, fn())
     return best
-
-
-def _now() -> tuple[float, float]:
-    return time.perf_counter(), time.thread_time()
-
-
-def _per(t0: tuple[float, float], t1: tuple[float, float], n: int) -> dict[str, float]:
-    return {"wall": (t1[0] - t0[0]) / n, "cpu": (t1[1] - t0[1]) / n}
-
-
-def _min(a: dict[str, float] | None, b: dict[str, float]) -> dict[str, float]:
-    """Per figure, the least of two runs' (each figure on its own: the least disturbed)."""
-    return dict(b) if a is None else {c: min(a[c], b[c]) for c in b}
 
 
 def _valid_values(mc: Any) -> tuple:
@@ -134,93 +109,6 @@ def _raw_bus(plant: str, ticks: int, bus: str = "virtual") -> dict[str, float]:
     finally:
         ctrl.shutdown()
         rig.shutdown()
-
-
-def _lockstep_tick_s(
-    plant: str, law: str, ticks: int, generic_physics: bool = False, bus: str = "direct", trace: bool = True
-) -> float:
-    """Seconds per tick of a full lockstep run (start-up and shut-down excluded).
-
-    :param generic_physics: integrate with the generic RK4 on ``plant.rhs`` at 10 sub-steps (what
-        the rig did before the plants' unrolled RK4 and per-plant step), to measure what they buy.
-    :param bus: ``virtual`` (python-can's) or ``direct`` (canrig's lean in-process bus).
-    :param trace: record the trace (candump file and digest), as every run does.
-    """
-    return _lockstep_run(plant, law, ticks, generic_physics, bus, trace)[0]["wall"]
-
-
-class _TimedRecorder(TraceRecorder):
-    """The trace recorder, timing its own batches on the loop's thread (thread CPU time)."""
-
-    def __init__(self, *args: Any, **kw: Any) -> None:
-        super().__init__(*args, **kw)
-        self.thread_cpu_s = 0.0
-
-    def _write(self, frames: list[tuple]) -> None:
-        t0 = time.thread_time()
-        super()._write(frames)
-        self.thread_cpu_s += time.thread_time() - t0
-
-
-def _lockstep_run(
-    plant: str,
-    law: str,
-    ticks: int,
-    generic_physics: bool = False,
-    bus: str = "direct",
-    trace: bool = True,
-    process: bool | None = None,
-) -> tuple[dict[str, float], str | None]:
-    """Seconds per tick per clock of a lockstep run, and its ``trace_digest`` (``None`` without
-    a trace). With a trace, the figures also hold ``recorder_cpu`` (the recorder's batches on the
-    loop's thread, s per tick) and, with a writer process, ``writer_cpu`` (its CPU time for the
-    frames, s per tick, its start-up left out).
-
-    :param process: the recorder's writer process (``None``: as a run decides, see
-        :class:`TraceRecorder`).
-    """
-    r = resolve(None, {"plant": plant, "law": law, "duration_s": ticks / 1000.0})
-    spec = BusSpec.direct() if bus == "direct" else BusSpec.virtual()
-    ctrl, rig_bus = spec.open(), spec.open()
-    with tempfile.TemporaryDirectory() as tmp:
-        rec = _TimedRecorder(Path(tmp) / "trace.log", sim_period_s=r.run.period_s, process=process) if trace else None
-        if rec is not None:
-            rec.wait_ready()  # a writer process's start (~0.3 s of CPU) is not a per-tick cost
-        try:
-            app = build_app(r.controller)
-            node = RigNode(r.rig)
-            if generic_physics:
-                node.advance, node.substeps = None, 10
-            rig = RigService(rig_bus, node)
-            rig.start()
-            marks: dict[int, tuple[float, float]] = {}
-            loop = LockstepLoop(
-                ctrl,
-                app,
-                rate_hz=r.run.rate_hz,
-                ticks=r.run.ticks,
-                params=r.controller.controller,
-                idle=rig.service,
-                sink=rec,
-                progress=lambda k, _n: marks.__setitem__(k, _now()),
-                progress_every=max(1, ticks // 10),
-                samples=SampleStream(Path(tmp) / "samples.f64", app.columns),
-            )
-            res = loop.run()
-        finally:
-            if rec is not None:
-                rec.close()
-            ctrl.shutdown()
-            rig_bus.shutdown()
-    if res.faulted or len(marks) < 2:
-        raise RuntimeError(f"bench lockstep {plant}/{law} did not run cleanly: {res.faults}")
-    ks = sorted(marks)
-    per = _per(marks[ks[0]], marks[ks[-1]], ks[-1] - ks[0])
-    if rec is not None:
-        per["recorder_cpu"] = rec.thread_cpu_s / res.ticks
-        if rec.writer_frames_cpu_s is not None:
-            per["writer_cpu"] = rec.writer_frames_cpu_s / res.ticks
-    return per, None if rec is None else rec.trace_digest
 
 
 def _enabled_node(plant: str, law: str) -> tuple[Any, RigNode, CommandFrames, FeedbackFrames, Any]:
@@ -373,41 +261,6 @@ def _ratio(m: dict[str, Any], key: str, name: str, clock: str) -> float:
     return m["lockstep"][key][name][clock] / m["raw_bus"][key]["virtual"][clock]
 
 
-def _paired_recorder(rounds: list[dict[str, dict[str, float]]]) -> dict[str, dict[str, float]]:
-    """The recorder's cost with minus without it, paired: per round (the runs of one round follow
-    each other, so they share the machine's moment), the traced run's thread CPU per tick minus
-    the untraced one's; the median over the rounds, in s per tick and as a share of the traced tick.
-
-    The least of each across rounds, subtracted, would pair two different moments: on a host whose
-    speed drifts, that difference is mostly noise."""
-    out: dict[str, dict[str, float]] = {}
-    for name in TRACED:
-        cost = [r[name]["cpu"] - r["direct, no trace"]["cpu"] for r in rounds]
-        share = [1.0 - r["direct, no trace"]["cpu"] / r[name]["cpu"] for r in rounds]
-        out[name] = {"s_per_tick": statistics.median(cost), "share": statistics.median(share)}
-    return out
-
-
-def _recorder(m: dict[str, Any], key: str, clock: str, name: str = "direct") -> tuple[float, float]:
-    """The recorder's cost per tick (s) and its share of the tick: with minus without it, the
-    median of the rounds' paired differences (thread CPU; *clock* is kept for the callers)."""
-    del clock
-    r = m["recorder"][key][name]
-    return r["s_per_tick"], r["share"]
-
-
-def _recorder_inside(m: dict[str, Any], key: str, name: str) -> tuple[float, float]:
-    """The recorder's batches on the loop's thread, timed inside the run: s per tick and share of
-    the tick (thread CPU)."""
-    lk = m["lockstep"][key][name]
-    return lk["recorder_cpu"], lk["recorder_cpu"] / lk["cpu"]
-
-
-#: The lockstep rows with a trace on the direct bus: the default (a writer process where the
-#: machine has two CPUs or more) and the recorder writing the file itself.
-TRACED = ("direct", "direct, trace in-process")
-
-
 def to_json(m: dict[str, Any]) -> dict[str, Any]:
     """``lockstep_ticks_per_s``, ``raw_bus_ticks_per_s`` (keys ``sea_rise_fir``, ``arm2_atan``; the
     default ``direct`` bus for the loop, python-can's ``virtual`` for the raw bus),
@@ -454,19 +307,6 @@ def to_json(m: dict[str, Any]) -> dict[str, Any]:
             k: {part: round(v * 1e6, 1) for part, v in b.items()} for k, b in m["breakdown"].items()
         },
     }
-
-
-def _recorder_line(m: dict[str, Any], name: str) -> str:
-    how = "writer process" if name == "direct" else "in-process"
-    parts = []
-    for key in PAIRS:
-        us, pct = _recorder_inside(m, key, name)
-        d_us, d_pct = _recorder(m, key, "cpu", name)
-        parts.append(
-            f"{key} {d_us * 1e6:.1f} us = {d_pct * 100:.1f} % of a tick ({name} minus no trace, "
-            f"median of the rounds), of which {us * 1e6:.1f} us = {pct * 100:.1f} % in its own code"
-        )
-    return f"recorder, {how} (thread CPU of the loop; target < 10 %): " + "; ".join(parts)
 
 
 def table(m: dict[str, Any]) -> str:

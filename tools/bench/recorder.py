@@ -23,10 +23,14 @@ import itertools
 import statistics
 from typing import Any
 
-from canrig.tools.bench.closedloop import PAIRS, _lockstep_run
+from canrig.tools.bench.lockstep import PAIRS, _lockstep_run
 from canrig.tools.bench.report import grid
 
-__all__ = ["CONTENDERS", "measure", "table", "to_json"]
+__all__ = ["CONTENDERS", "TRACED", "measure", "table", "to_json"]
+
+#: The lockstep rows of the closed-loop section with a trace on the direct bus: the default (a
+#: writer process where a spare CPU exists) and the recorder writing the file itself.
+TRACED = ("direct", "direct, trace in-process")
 
 #: name -> _lockstep_run keywords
 CONTENDERS: dict[str, dict[str, Any]] = {
@@ -132,3 +136,49 @@ def table(m: dict[str, Any]) -> str:
         "batches timed inside the run; writer us: the writer process's CPU per tick, on another core",
         left=2,
     )
+
+
+# -- the closed-loop section's recorder lines (canrig bench without --recorder) --------------
+
+
+def _paired_recorder(rounds: list[dict[str, dict[str, float]]]) -> dict[str, dict[str, float]]:
+    """The recorder's cost with minus without it, paired: per round (the runs of one round follow
+    each other, so they share the machine's moment), the traced run's thread CPU per tick minus
+    the untraced one's; the median over the rounds, in s per tick and as a share of the traced tick.
+
+    The least of each across rounds, subtracted, would pair two different moments: on a host whose
+    speed drifts, that difference is mostly noise."""
+    out: dict[str, dict[str, float]] = {}
+    for name in TRACED:
+        cost = [r[name]["cpu"] - r["direct, no trace"]["cpu"] for r in rounds]
+        share = [1.0 - r["direct, no trace"]["cpu"] / r[name]["cpu"] for r in rounds]
+        out[name] = {"s_per_tick": statistics.median(cost), "share": statistics.median(share)}
+    return out
+
+
+def _recorder(m: dict[str, Any], key: str, clock: str, name: str = "direct") -> tuple[float, float]:
+    """The recorder's cost per tick (s) and its share of the tick: with minus without it, the
+    median of the rounds' paired differences (thread CPU; *clock* is kept for the callers)."""
+    del clock
+    r = m["recorder"][key][name]
+    return r["s_per_tick"], r["share"]
+
+
+def _recorder_inside(m: dict[str, Any], key: str, name: str) -> tuple[float, float]:
+    """The recorder's batches on the loop's thread, timed inside the run: s per tick and share of
+    the tick (thread CPU)."""
+    lk = m["lockstep"][key][name]
+    return lk["recorder_cpu"], lk["recorder_cpu"] / lk["cpu"]
+
+
+def _recorder_line(m: dict[str, Any], name: str) -> str:
+    how = "writer process" if name == "direct" else "in-process"
+    parts = []
+    for key in PAIRS:
+        us, pct = _recorder_inside(m, key, name)
+        d_us, d_pct = _recorder(m, key, "cpu", name)
+        parts.append(
+            f"{key} {d_us * 1e6:.1f} us = {d_pct * 100:.1f} % of a tick ({name} minus no trace, "
+            f"median of the rounds), of which {us * 1e6:.1f} us = {pct * 100:.1f} % in its own code"
+        )
+    return f"recorder, {how} (thread CPU of the loop; target < 10 %): " + "; ".join(parts)
