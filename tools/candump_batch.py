@@ -12,7 +12,7 @@ byte as python-can's :class:`can.CanutilsLogWriter` writes it (tests/test_trace_
 compares the two, and with the recorder's own per-frame formatter, over many rates and patterns).
 
 Stamps. In simulated time a SYNC is stamped ``syncs x period`` and every other frame 1 us after
-the frame before it, the recorder's own rule (:class:`canrig.tools.recorder._TimeText`): when
+the frame before it, the recorder's own rule (:class:`_TimeText`, below): when
 ``x = t x 1e6`` of a SYNC's stamp is within :data:`ANCHOR_TOLERANCE_US` of an integer ``n``, its
 ``%f`` text is ``n`` microseconds, and the k-th frame after it ``n + k`` (the float additions of
 1e-6 drift by less than 1e-5 us per frame below :data:`MAX_TIME_S`). A batch where that cannot
@@ -29,6 +29,35 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["ANCHOR_TOLERANCE_US", "MAX_RUN", "MAX_TIME_S", "Batch", "CandumpBatch"]
+
+#: "000" .. "999"
+_DIGITS3 = tuple(f"{i:03d}" for i in range(1000))
+
+
+class _TimeText:
+    """candump time stamps (``%f``: six decimals, correctly rounded) without formatting a float
+    for every frame.
+
+    Frames after the first of a tick are stamped ``last + 1e-6`` (simulated time, never earlier
+    than the frame before plus 1 us). If ``x = t * 1e6`` of the last formatted stamp ``t`` is
+    within 0.25 of an integer, its text is that integer of microseconds, and the text of
+    ``t + 1e-6`` is that integer plus one: the float additions stay within 1e-9 us of
+    ``x + 1`` (for ``t < 1e6`` s and the 998 steps at most before the next float is formatted),
+    so no rounding of the sixth decimal can differ. A stamp near a half microsecond (a rate
+    such as 128 Hz, whose period is 7812.5 us) keeps being formatted from its float.
+    tests/test_recorder_fast.py compares the two for every rate and frame pattern it tries.
+    """
+
+    @staticmethod
+    def split(t: float, text: str) -> tuple[str | None, int]:
+        """(head, low) of the formatted stamp *text* of *t*, or (None, 0) when it is not safe to
+        count on from it."""
+        x = t * 1e6
+        n = round(x)
+        if not 0.0 <= t < 1e6 or abs(x - n) > 0.25:
+            return None, 0
+        return text[:-3], n % 1000
+
 
 #: A SYNC's stamp, in us, must be this near an integer (the per-frame loop re-anchors its
 #: count on a float within 0.25 us; this leaves room for the drift of the frames after it).

@@ -10,8 +10,9 @@ records the same frames.
 Lockstep traces are stamped with simulated time (SYNC count x period), so they plot on the
 experiment's time axis; real-time traces with wall time since the recorder started. In real time
 the frames are buffered and written while the loop waits for its next deadline
-(:meth:`service`), so file I/O never delays a tick. In lockstep, on a machine with two CPUs or
-more, the file is written by a writer process beside the loop (:mod:`canrig.tools.trace_writer`):
+(:meth:`service`), so file I/O never delays a tick. In lockstep, where a spare CPU exists (two or
+more, and not a worker of a process pool), the file is written by a writer process beside the
+loop (:mod:`canrig.tools.trace_writer`):
 the loop's process keeps the order, the counts and the digest and hands each batch over as the
 digest's bytes, a third of what formatting the lines costs. Frames the controller sent are marked
 ``T``, the rest ``R``.
@@ -41,7 +42,7 @@ from typing import Any, BinaryIO
 import can
 
 from canrig.dbc.codec import get_codec
-from canrig.tools.candump_batch import CandumpBatch
+from canrig.tools.candump_batch import _DIGITS3, CandumpBatch, _TimeText
 from canrig.tools.trace_files import TRACE_FORMATS, digest_frames, frame_digest_bytes, reconcile, trace_format
 from canrig.tools.trace_writer import WriterProcess, encode_batch
 
@@ -56,35 +57,6 @@ def _cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         return os.cpu_count() or 1
-
-
-#: "000" .. "999"
-_DIGITS3 = tuple(f"{i:03d}" for i in range(1000))
-
-
-class _TimeText:
-    """candump time stamps (``%f``: six decimals, correctly rounded) without formatting a float
-    for every frame.
-
-    Frames after the first of a tick are stamped ``last + 1e-6`` (simulated time, never earlier
-    than the frame before plus 1 us). If ``x = t * 1e6`` of the last formatted stamp ``t`` is
-    within 0.25 of an integer, its text is that integer of microseconds, and the text of
-    ``t + 1e-6`` is that integer plus one: the float additions stay within 1e-9 us of
-    ``x + 1`` (for ``t < 1e6`` s and the 998 steps at most before the next float is formatted),
-    so no rounding of the sixth decimal can differ. A stamp near a half microsecond (a rate
-    such as 128 Hz, whose period is 7812.5 us) keeps being formatted from its float.
-    tests/test_recorder_fast.py compares the two for every rate and frame pattern it tries.
-    """
-
-    @staticmethod
-    def split(t: float, text: str) -> tuple[str | None, int]:
-        """(head, low) of the formatted stamp *text* of *t*, or (None, 0) when it is not safe to
-        count on from it."""
-        x = t * 1e6
-        n = round(x)
-        if not 0.0 <= t < 1e6 or abs(x - n) > 0.25:
-            return None, 0
-        return text[:-3], n % 1000
 
 
 class TraceRecorder:

@@ -281,13 +281,13 @@ def to_json(m: dict[str, Any]) -> dict[str, Any]:
         "raw_bus_ticks_per_s_by_bus": {
             k: {bus: round(1 / v["wall"]) for bus, v in m["raw_bus"][k].items()} for k in keys
         },
-        "recorder_us_per_tick": {k: round(_recorder(m, k, "cpu")[0] * 1e6, 2) for k in keys},
-        "recorder_pct_of_tick": {k: round(_recorder(m, k, "cpu")[1] * 100, 1) for k in keys},
+        "recorder_us_per_tick": {k: round(_recorder(m, k)[0] * 1e6, 2) for k in keys},
+        "recorder_pct_of_tick": {k: round(_recorder(m, k)[1] * 100, 1) for k in keys},
         "recorder_in_process_us_per_tick": {
-            k: round(_recorder(m, k, "cpu", "direct, trace in-process")[0] * 1e6, 2) for k in keys
+            k: round(_recorder(m, k, "direct, trace in-process")[0] * 1e6, 2) for k in keys
         },
         "recorder_in_process_pct_of_tick": {
-            k: round(_recorder(m, k, "cpu", "direct, trace in-process")[1] * 100, 1) for k in keys
+            k: round(_recorder(m, k, "direct, trace in-process")[1] * 100, 1) for k in keys
         },
         "recorder_loop_thread_us_per_tick": {
             k: {n: round(_recorder_inside(m, k, n)[0] * 1e6, 2) for n in TRACED} for k in keys

@@ -156,10 +156,9 @@ def _paired_recorder(rounds: list[dict[str, dict[str, float]]]) -> dict[str, dic
     return out
 
 
-def _recorder(m: dict[str, Any], key: str, clock: str, name: str = "direct") -> tuple[float, float]:
+def _recorder(m: dict[str, Any], key: str, name: str = "direct") -> tuple[float, float]:
     """The recorder's cost per tick (s) and its share of the tick: with minus without it, the
-    median of the rounds' paired differences (thread CPU; *clock* is kept for the callers)."""
-    del clock
+    median of the rounds' paired differences (thread CPU)."""
     r = m["recorder"][key][name]
     return r["s_per_tick"], r["share"]
 
@@ -176,7 +175,7 @@ def _recorder_line(m: dict[str, Any], name: str) -> str:
     parts = []
     for key in PAIRS:
         us, pct = _recorder_inside(m, key, name)
-        d_us, d_pct = _recorder(m, key, "cpu", name)
+        d_us, d_pct = _recorder(m, key, name)
         parts.append(
             f"{key} {d_us * 1e6:.1f} us = {d_pct * 100:.1f} % of a tick ({name} minus no trace, "
             f"median of the rounds), of which {us * 1e6:.1f} us = {pct * 100:.1f} % in its own code"
