@@ -26,7 +26,7 @@ test: $(STAMP)
 
 # the tests marked socketcan, in a VM with vcan0/vcan1 (installs QEMU, a kernel and virtme-ng if missing)
 test-socketcan: $(STAMP)
-	$(PY) -m canrig.tools.socketcan_vm
+	$(PY) tests/socketcan_vm.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -13,7 +13,7 @@ import can
 import pytest
 
 from canrig.dbc.codec import get_codec
-from canrig.tools.buses import socketcan_unavailable
+from canrig.tools.bus.specs import socketcan_unavailable
 
 DATA = Path(__file__).parent / "data"
 
@@ -49,8 +49,8 @@ def codec():
 @pytest.fixture(scope="session")
 def sea_run(tmp_path_factory):
     """One 5 s lockstep SEA rise-fir run with the default configuration (shared, read-only)."""
-    from canrig.tools import session
-    from canrig.tools.runconfig import resolve
+    from canrig.tools.run import session
+    from canrig.tools.run.config import resolve
 
     out = tmp_path_factory.mktemp("sea-rise-fir")
     return session.run(resolve(None, {"plant": "sea", "law": "rise-fir", "duration_s": 5.0}), out)

@@ -37,7 +37,7 @@ def a_run_that_lasted(run, rates, check_faulted=None):
 
     For fixtures whose tests need a whole real-time run (a gain change must reach a torque command,
     a count over the run must hold): a shared host that stops its CPUs for 10-20 ms at a time (the
-    hypervisor; ``python -m canrig.tools.stallprobe``) can make the drive's SYNC watchdog or the
+    hypervisor; ``python -m canrig.tools.measure.stallprobe``) can make the drive's SYNC watchdog or the
     controller's feedback watchdog end a run within its first ticks. Such a run is no test of what
     the fixture is for, so the next, lower rate is tried; *check_faulted(outcome)* is asserted on
     each faulted attempt (its trace must replay identical all the same). Fails, naming every

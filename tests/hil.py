@@ -121,7 +121,7 @@ class Bench:
     def __init__(self, tmp: Path) -> None:
         self.tmp = tmp
         self.procs: list[subprocess.Popen] = []
-        self.server = self.start("busserver", [PY, "-m", "canrig.tools.busserver"], stdout=subprocess.PIPE)
+        self.server = self.start("busserver", [PY, "-m", "canrig.tools.bus.server"], stdout=subprocess.PIPE)
         line = self.server.stdout.readline().decode().strip()  # a line on a pipe: the server listens
         if not line.startswith("ws://"):
             raise RuntimeError(f"the bus server did not start: {line!r}; see {tmp / 'busserver.log'}")

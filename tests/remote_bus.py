@@ -24,13 +24,13 @@ def stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout_s: float = 15
 
 @contextlib.contextmanager
 def remote_server(sched_fifo: int = 0) -> Iterator[str]:
-    """``python -m canrig.tools.busserver`` on a free port; yields its ``ws://127.0.0.1:PORT/`` URL.
+    """``python -m canrig.tools.bus.server`` on a free port; yields its ``ws://127.0.0.1:PORT/`` URL.
 
     :param sched_fifo: serve under SCHED_FIFO at this priority (as ``canrig run`` starts its own
         server for a real-time run), so a loaded machine does not starve it.
     """
     server = subprocess.Popen(
-        [sys.executable, "-m", "canrig.tools.busserver", *(["--sched-fifo", str(sched_fifo)] if sched_fifo else [])],
+        [sys.executable, "-m", "canrig.tools.bus.server", *(["--sched-fifo", str(sched_fifo)] if sched_fifo else [])],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,

@@ -18,8 +18,8 @@ from canrig.dbc.errors import FrameError
 from canrig.firmware_py.config import build_app
 from canrig.firmware_py.decode import FeedbackFrames
 from canrig.firmware_py.encode import CommandFrames
-from canrig.tools.replay.reader import read_trace
-from canrig.tools.runconfig import resolve, write_config
+from canrig.tools.run.config import resolve, write_config
+from canrig.tools.trace.reader import read_trace
 
 __all__ = ["changed_config", "first_changed_command"]
 

@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 
-from canrig.tools import session
-from canrig.tools.recorder import digest_frames
-from canrig.tools.runconfig import resolve
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve
+from canrig.tools.trace.recorder import digest_frames
 
 HALF_DEG = math.radians(0.5)
 
@@ -91,7 +91,7 @@ def test_same_seed_same_digest_with_noise(tmp_path):
         doc = r.doc
         doc["rig"]["encoder_noise_counts"] = 2.0
         cfg = tmp_path / f"{sub}.toml"
-        from canrig.tools.runconfig import write_config
+        from canrig.tools.run.config import write_config
 
         write_config(doc, cfg)
         return session.run(resolve(cfg), tmp_path / sub).metrics["trace_digest"]

@@ -10,9 +10,9 @@ import uuid
 
 import can
 import pytest
+from golden import GOLDEN_DIR, GOLDEN_DURATION_S, pairs
 
 from canrig.runtime.directbus import INTERFACE, DirectBus
-from canrig.tools.golden import GOLDEN_DIR, GOLDEN_DURATION_S, pairs
 
 
 @pytest.fixture
@@ -116,8 +116,8 @@ def test_every_golden_run_gives_its_digest_on_the_direct_bus(tmp_path, plant, la
     golden = GOLDEN_DIR / f"{plant}-{law}" / "metrics.json"
     if not golden.exists():
         pytest.skip(f"no golden trace for {plant}/{law}")
-    from canrig.tools import session
-    from canrig.tools.runconfig import resolve
+    from canrig.tools.run import session
+    from canrig.tools.run.config import resolve
 
     out = session.run(
         resolve(None, {"plant": plant, "law": law, "duration_s": GOLDEN_DURATION_S, "bus": "direct"}), tmp_path

@@ -20,7 +20,7 @@ PY = sys.executable
 @pytest.fixture
 def standalone(tmp_path):
     procs = []
-    server = subprocess.Popen([PY, "-m", "canrig.tools.busserver"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    server = subprocess.Popen([PY, "-m", "canrig.tools.bus.server"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
     procs.append(server)
     url = server.stdout.readline().decode().strip()
     rig = subprocess.Popen(

@@ -1,14 +1,14 @@
 """The fault matrix: each injected fault with its expected outcome, and the torque invariant.
 
-Every case is a seeded, reproducible lockstep run (tools/faultmatrix.py holds the cases; run
-``python -m canrig.tools.faultmatrix`` for the table).
+Every case is a seeded, reproducible lockstep run (tools/measure/faultmatrix.py holds the cases; run
+``python -m canrig.tools.measure.faultmatrix`` for the table).
 """
 
 from __future__ import annotations
 
 import pytest
 
-from canrig.tools.faultmatrix import CASES, run_case
+from canrig.tools.measure.faultmatrix import CASES, run_case
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.spec for c in CASES])
@@ -51,8 +51,8 @@ def test_same_seed_same_faults(tmp_path):
 
 
 def test_arm_encoder_spike_is_rejected_and_held(tmp_path):
-    from canrig.tools import session
-    from canrig.tools.runconfig import resolve
+    from canrig.tools.run import session
+    from canrig.tools.run.config import resolve
 
     out = session.run(
         resolve(

@@ -2,7 +2,7 @@
 
 Parametrized over the folders in ``tests/data/traces/`` and the registries' (plant, law) pairs, so
 a golden trace recorded for a new law is picked up, and a law without one is listed (skipped,
-with the command that records it). Recording them is ``python -m canrig.tools.golden --write``, never a
+with the command that records it). Recording them is ``python tests/golden.py --write``, never a
 side effect of this test.
 """
 
@@ -13,8 +13,8 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from golden import EXTRAS, GOLDEN_DIR, GOLDEN_DURATION_S, LOGGER_TRACE_NAME, TRACE_NAME, pairs
 
-from canrig.tools.golden import EXTRAS, GOLDEN_DIR, GOLDEN_DURATION_S, LOGGER_TRACE_NAME, TRACE_NAME, pairs
 from canrig.tools.replay import format_report, replay_trace
 from canrig.tools.replay.report import EXACT_CHECKS
 
@@ -32,7 +32,7 @@ def test_golden_trace_replays_identical(name):
     registered = {f"{plant}-{law}" for plant, law in pairs()} | set(EXTRAS)
     if name not in PRESENT:
         hint = name if name in EXTRAS else "/".join(next((p, w) for p, w in pairs() if f"{p}-{w}" == name))
-        pytest.skip(f"no golden trace {name}: record one with `python -m canrig.tools.golden --write {hint}`")
+        pytest.skip(f"no golden trace {name}: record one with `python tests/golden.py --write {hint}`")
     assert name in registered, f"{folder}: no such (plant, law) in the registries any more; remove the folder"
     trace = folder / TRACE_NAME
     doc = tomllib.loads((folder / "config.toml").read_text())

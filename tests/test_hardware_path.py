@@ -3,7 +3,7 @@
 This is the path a hardware user takes — something canrig did not start answers on an external
 bus — run end to end by the suite: a bus server, a default (flagless) ``canrig rig``, and
 ``canrig run --rig none -i remote -c URL``. The run must complete with every metrics key filled
-(``rig`` and ``late_commands`` from what the bus showed, tools/busview.py) and its counts must
+(``rig`` and ``late_commands`` from what the bus showed, tools/bus/view.py) and its counts must
 reconcile. Both start orders: the rig up first (the controller resets it with NMT reset
 communication and gets its boot-up heartbeat), and the controller first (the rig boots later and
 announces itself). Waits are events on the bus (tests/hil.py).
@@ -19,8 +19,8 @@ import pytest
 from hil import PY, Bench, boot_up
 
 from canrig.dbc.codec import get_codec
-from canrig.tools.recorder import digest_frames
 from canrig.tools.replay.rig import format_rig_report, replay_rig
+from canrig.tools.trace.recorder import digest_frames
 
 CODEC = get_codec()
 NMT_RESET = bytes((0x82, 0x00))  # NMT reset communication, all nodes

@@ -15,15 +15,15 @@ from can_remote.client import RemoteClientProtocol
 from can_remote.websocket import WebSocket
 
 from canrig.runtime.hops import read_hops
-from canrig.tools import session
 from canrig.tools.cli.main import main
-from canrig.tools.runconfig import resolve
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve
 
 
 @pytest.fixture
 def hub(tmp_path):
     proc = subprocess.Popen(
-        [sys.executable, "-m", "canrig.tools.busserver", "--relay", "hub", "--hops", str(tmp_path / "h.bin")],
+        [sys.executable, "-m", "canrig.tools.bus.server", "--relay", "hub", "--hops", str(tmp_path / "h.bin")],
         stdout=subprocess.PIPE,
         text=True,
     )

@@ -233,7 +233,7 @@ def test_the_excitation_goes_through_the_limiter(tmp_path):
     j = json.loads((out / "metrics.json").read_text())["joints"][0]
     assert j["limit_hit"] and j["peak_demand_nm"] > 2.0 and j["peak_torque_nm"] <= 2.0
     from canrig.tools.identify.series import decode_sea
-    from canrig.tools.replay.reader import read_trace
+    from canrig.tools.trace.reader import read_trace
 
     s = decode_sea([f.msg for f in read_trace(out / "trace.log")])
     assert s.cmd_torque_nm.size == 3000 and max(abs(s.cmd_torque_nm)) <= 2.0

@@ -15,7 +15,7 @@ from canrig.runtime.configfile import ParamError
 from canrig.tools.identify.fit import FitError, _forced, fit_mode, log_decrement
 from canrig.tools.identify.tuning import fir_for, retuned_doc, tune
 from canrig.tools.identify.window import auto_window, select
-from canrig.tools.runconfig import resolve
+from canrig.tools.run.config import resolve
 
 T = 1e-3
 LINK_COUNT = 2 * math.pi / 65536

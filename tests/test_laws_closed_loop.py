@@ -11,8 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-from canrig.tools import session
-from canrig.tools.runconfig import resolve
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve
 
 SEA_LAWS = ("rise-fir", "rise-zvdd", "rise", "sgc", "ogc", "esc")
 PD_TYPE = ("sgc", "ogc", "esc")

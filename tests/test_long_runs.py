@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from canrig.firmware_py.stats import Histogram, percentile
-from canrig.tools import metrics as metrics_module
-from canrig.tools.metrics import joint_metrics
-from canrig.tools.samples import SampleStream
+from canrig.tools.run import metrics as metrics_module
+from canrig.tools.run.metrics import joint_metrics
+from canrig.tools.run.samples import SampleStream
 
 
 def test_the_stream_gives_back_every_row_bit_for_bit(tmp_path):
@@ -51,13 +51,13 @@ def test_metrics_from_chunks_equal_the_one_pass_metrics(sea_run, monkeypatch):
 
 def _joint(run):
     from canrig.firmware_py.config import build_app
-    from canrig.tools.runconfig import resolve
+    from canrig.tools.run.config import resolve
 
     return build_app(resolve(run.out_dir / "config.toml").controller).joints[0]
 
 
 def test_long_runs_plot_an_envelope(tmp_path):
-    from canrig.tools import plots
+    from canrig.tools.run import plots
 
     cols = ("t_s", "x")
     s = SampleStream(tmp_path / ".s.f64", cols)

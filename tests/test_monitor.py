@@ -30,10 +30,10 @@ from canrig.tools.cli.main import main
 from canrig.tools.monitor.listen import ListenOnly, MonitorOptions, run_monitor
 from canrig.tools.monitor.state import MonitorState
 from canrig.tools.monitor.views import rich_view, status_line, summary_lines
-from canrig.tools.recorder import digest_frames
 from canrig.tools.replay import format_report, replay_trace
 from canrig.tools.replay.frames import is_controller_frame
-from canrig.tools.replay.reader import read_trace
+from canrig.tools.trace.reader import read_trace
+from canrig.tools.trace.recorder import digest_frames
 
 GOLDEN = Path(__file__).parent / "data" / "traces"
 

@@ -19,9 +19,9 @@ import can
 from helpers import sigint_default
 
 from canrig.dbc import DBC_PATH, load_database
-from canrig.tools import session
-from canrig.tools.recorder import digest_frames
-from canrig.tools.runconfig import resolve, write_config
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve, write_config
+from canrig.tools.trace.recorder import digest_frames
 
 GOLDEN = Path(__file__).parent / "data" / "traces"
 

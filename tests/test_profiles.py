@@ -11,8 +11,8 @@ import pytest
 from helpers import at_a_rate_the_machine_keeps
 
 from canrig.firmware_py.apps import APPS, laws_for
-from canrig.tools import session
-from canrig.tools.runconfig import resolve
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve
 
 PAIRS = [(plant, law) for plant in APPS for law in laws_for(plant)]
 

@@ -26,8 +26,8 @@ from canrig.firmware_py.realtime import RealtimeLoop
 from canrig.firmware_py.scheduler import RealtimeParams
 from canrig.rig_sim.node import RigNode
 from canrig.rig_sim.service import RigService
-from canrig.tools.runconfig import resolve
-from canrig.tools.rundir import build_metrics
+from canrig.tools.run.config import resolve
+from canrig.tools.run.folder import build_metrics
 
 RATE = 100.0
 PERIOD = 1.0 / RATE  # 10 ms; the tolerance (0.5 periods) is 5 ms

@@ -11,7 +11,7 @@ from trace_support import frames as _frames
 from trace_support import reference as _reference
 
 from canrig.dbc.codec import get_codec
-from canrig.tools.recorder import TraceRecorder, digest_frames
+from canrig.tools.trace.recorder import TraceRecorder, digest_frames
 
 
 @pytest.mark.parametrize("rate_hz", [1000.0, 128.0, 3.0, 7.0, 333.0, 10000.0, 1234.5])
@@ -48,7 +48,7 @@ def test_long_simulated_time_keeps_the_sixth_decimal(tmp_path):
     rec._syncs = 100_000_000  # as if 1e5 s had passed
     ref_rec = TraceRecorder(tmp_path / "u.log", sim_period_s=0.001, process=False)
     ref_rec._syncs = 100_000_000
-    import canrig.tools.recorder as recorder_module
+    import canrig.tools.trace.recorder as recorder_module
 
     for msg, tx in entries:
         rec.on_frame(msg, tx)

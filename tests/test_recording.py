@@ -15,9 +15,9 @@ import pytest
 from helpers import assert_drives_shut_down_last, sigint_default
 
 from canrig.tools.cli.main import main
-from canrig.tools.interrupts import InterruptGuard
-from canrig.tools.recorder import digest_frames, reconcile
 from canrig.tools.replay import replay_trace
+from canrig.tools.run.interrupts import InterruptGuard
+from canrig.tools.trace.recorder import digest_frames, reconcile
 
 
 @pytest.mark.parametrize("name", ["t.log", "t.log.gz", "t.asc", "t.blf", "t.csv", "sub/dir/t.csv.gz"])

@@ -20,10 +20,10 @@ from hypothesis import strategies as st
 
 from canrig.firmware_py.encode import CommandFrames
 from canrig.rig_sim.frames import RigFrames
-from canrig.tools import session
 from canrig.tools.cli.main import main
 from canrig.tools.replay import replay_trace
-from canrig.tools.runconfig import resolve, write_config
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve, write_config
 
 
 def canrig(*args: str) -> tuple[int, str, str]:

@@ -12,10 +12,10 @@ from __future__ import annotations
 import tomllib
 
 from canrig.dbc.codec import get_codec
-from canrig.tools import session
 from canrig.tools.replay import format_report, replay_trace
-from canrig.tools.replay.reader import read_trace
-from canrig.tools.runconfig import resolve, write_config
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve, write_config
+from canrig.tools.trace.reader import read_trace
 
 SDO_REQUEST_1 = get_codec()["SDO_REQUEST_1"].frame_id
 
@@ -47,7 +47,7 @@ def test_the_bring_up_replays_and_a_changed_drive_setting_diverges_at_its_sdo_wr
 
 def test_a_rig_none_start_up_with_its_bring_up_replays(tmp_path):
     # --rig none against a rig in this process on the same bus: reset-communication, boot-ups, SDO
-    from canrig.tools.hilbench import hil_run
+    from canrig.tools.measure.hil import hil_run
 
     got = hil_run({"mode": "realtime", "rate_hz": 200.0, "duration_s": 0.5}, tmp_path / "run")
     trace = got.outcome.out_dir / "trace.log"

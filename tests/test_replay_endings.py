@@ -14,9 +14,9 @@ import json
 from canrig.dbc.e2e import sync_counter
 from canrig.firmware_py.encode import CommandFrames
 from canrig.rig_sim.frames import RigFrames
-from canrig.tools import session
 from canrig.tools.replay import format_report, replay_trace
-from canrig.tools.runconfig import resolve
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve
 
 
 def _line(t: float, msg, d: str) -> str:

@@ -1,6 +1,6 @@
 """Hardware in the loop, and traces canrig did not record.
 
-The bench (:mod:`canrig.tools.hilbench`): a python-can-remote server, a standalone ``canrig rig``
+The bench (:mod:`canrig.tools.measure.hil`): a python-can-remote server, a standalone ``canrig rig``
 whose bus comes from python-can's configuration (environment, no bus flags), three
 ``python -m can.logger`` processes recording the bus (candump text, Vector ASC, Vector BLF), and
 the controller as ``canrig run --rig none -i remote -c URL --mode realtime``. Its own trace and each
@@ -14,10 +14,10 @@ from __future__ import annotations
 import pytest
 from replay_ref import changed_config, first_changed_command
 
-from canrig.tools.hilbench import hil_run
+from canrig.tools.measure.hil import hil_run
 from canrig.tools.replay import format_report, replay_trace
-from canrig.tools.replay.reader import read_trace
 from canrig.tools.replay.report import EXACT_CHECKS
+from canrig.tools.trace.reader import read_trace
 
 FORMATS = ("log", "asc", "blf")
 

@@ -1,6 +1,6 @@
 """Ctrl-C at any point replays: the recorded run is interrupted where it was, and its shut-down compared.
 
-A run takes Ctrl-C at its next safe point (:class:`canrig.tools.interrupts.InterruptGuard`): in every
+A run takes Ctrl-C at its next safe point (:class:`canrig.tools.run.interrupts.InterruptGuard`): in every
 wait of the start-up and of a tick, and between ticks. The scan below delivers the interrupt at the
 N-th safe point of a run (as if SIGINT had arrived just before it), for N from the very first wait of
 the start-up into the ticks, in both modes; one more test sends a real SIGINT to a real-time run in
@@ -19,11 +19,11 @@ import pytest
 from helpers import sigint_default, slack_config
 from replay_ref import changed_config, first_changed_command
 
-from canrig.tools import session
-from canrig.tools.interrupts import InterruptGuard
 from canrig.tools.replay import format_report, replay_trace
-from canrig.tools.replay.reader import read_trace
-from canrig.tools.runconfig import resolve
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve
+from canrig.tools.run.interrupts import InterruptGuard
+from canrig.tools.trace.reader import read_trace
 
 POINTS = (1, 2, 3, 5, 8, 13, 40, 150, 400)
 

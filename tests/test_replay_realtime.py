@@ -15,11 +15,11 @@ import pytest
 from helpers import a_run_that_lasted, slack_config
 from replay_ref import changed_config, first_changed_command
 
-from canrig.tools import session
 from canrig.tools.replay import format_report, replay_trace
-from canrig.tools.replay.reader import read_trace
 from canrig.tools.replay.report import EXACT_CHECKS
-from canrig.tools.runconfig import resolve, write_config
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve, write_config
+from canrig.tools.trace.reader import read_trace
 
 
 def _run(tmp_path_factory, name: str, rates, **run):

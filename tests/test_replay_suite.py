@@ -13,10 +13,10 @@ import json
 import shutil
 
 import pytest
+from golden import GOLDEN_DIR
 from replay_ref import changed_config
 
 from canrig.tools.cli.main import main
-from canrig.tools.golden import GOLDEN_DIR
 from canrig.tools.replay.suite import find_traces
 
 GOLDENS = ("sea-rise-fir", "sea-rise-fir-realtime", "sea-rise-fir-hil")

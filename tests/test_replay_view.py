@@ -15,9 +15,9 @@ from canrig.firmware_py.scheduler import Overrun
 from canrig.rig_sim.frames import RigFrames
 from canrig.tools.replay.bus import classify
 from canrig.tools.replay.clock import ReplayScheduler, VirtualClock
-from canrig.tools.replay.reader import TraceFrame
 from canrig.tools.replay.timeline import END, FAULT, Decision, normalize
 from canrig.tools.replay.view import Role, attribute
+from canrig.tools.trace.reader import TraceFrame
 
 TX, RX = CommandFrames((1,)), RigFrames((1,))
 P = 1e-3

@@ -24,15 +24,15 @@ from pathlib import Path
 
 import can
 import pytest
+from golden import GOLDEN_DIR, TRACE_NAME
 
 from canrig.rig_sim.plants.arm2 import Arm2Plant
 from canrig.rig_sim.plants.sea import SeaPlant
-from canrig.tools import session
-from canrig.tools.golden import GOLDEN_DIR, TRACE_NAME
 from canrig.tools.replay.frames import frame_text, message_name, signals_text, sync_id
-from canrig.tools.replay.reader import read_trace
 from canrig.tools.replay.rig import format_rig_report, replay_rig
-from canrig.tools.runconfig import resolve
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve
+from canrig.tools.trace.reader import read_trace
 
 GOLDEN = sorted(p.name for p in GOLDEN_DIR.iterdir() if (p / TRACE_NAME).is_file())
 
@@ -148,7 +148,7 @@ def test_code_defaults_are_what_the_goldens_pin(name, tmp_path):
             where = "the run with the defaults still gives the golden trace"
         pytest.fail(
             "a default differs from what the golden runs were recorded with (if the change is deliberate, "
-            "record the goldens again: python -m canrig.tools.golden --write):\n  "
+            "record the goldens again: python tests/golden.py --write):\n  "
             + "\n  ".join(diffs)
             + f"\nthe defaults' run: {where}"
         )

@@ -16,9 +16,9 @@ from vcan_support import canrig, slow_config, wait_for_frame
 
 from canrig.dbc import load_database
 from canrig.firmware_py.apps import APPS, laws_for
-from canrig.tools import session
-from canrig.tools.buses import BusSpec
-from canrig.tools.runconfig import resolve
+from canrig.tools.bus.specs import BusSpec
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve
 
 pytestmark = pytest.mark.socketcan
 

@@ -14,9 +14,9 @@ import pytest
 from helpers import sigint_default
 from vcan_support import canrig, slow_config
 
-from canrig.tools.recorder import digest_frames
 from canrig.tools.replay import read_trace
 from canrig.tools.replay.order import bus_order
+from canrig.tools.trace.recorder import digest_frames
 
 pytestmark = pytest.mark.socketcan
 

@@ -16,9 +16,9 @@ import pytest
 from helpers import sigint_default
 from vcan_support import canrig, slow_config, wait_for_frame
 
-from canrig.tools.recorder import digest_frames
 from canrig.tools.replay.frames import is_controller_frame
-from canrig.tools.replay.reader import read_trace
+from canrig.tools.trace.reader import read_trace
+from canrig.tools.trace.recorder import digest_frames
 
 pytestmark = pytest.mark.socketcan
 

@@ -8,7 +8,7 @@ import json
 import pytest
 
 from canrig.tools.cli.main import main
-from canrig.tools.runconfig import resolve
+from canrig.tools.run.config import resolve
 from canrig.tools.sweep import SweepError, run_sweep
 from canrig.tools.sweep.draw import DISTRIBUTIONS, draw, run_seed
 from canrig.tools.sweep.runner import run_index

@@ -17,9 +17,9 @@ import pytest
 from helpers import LineReader, assert_drives_shut_down_last, at_a_rate_the_machine_keeps, sigint_default
 from hil import Bench
 
-from canrig.tools import session
-from canrig.tools.recorder import digest_frames
-from canrig.tools.runconfig import resolve
+from canrig.tools.run import session
+from canrig.tools.run.config import resolve
+from canrig.tools.trace.recorder import digest_frames
 
 
 def pid_alive(pid: int) -> bool:

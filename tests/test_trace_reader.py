@@ -11,8 +11,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from canrig.tools.recorder import digest_frames
-from canrig.tools.replay.reader import TraceError, parse_candump_line, read_trace
+from canrig.tools.trace.reader import TraceError, parse_candump_line, read_trace
+from canrig.tools.trace.recorder import digest_frames
 
 
 @pytest.fixture(scope="module")

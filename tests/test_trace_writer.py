@@ -1,4 +1,4 @@
-"""The lockstep recorder's writer process (tools/trace_writer.py): the file it writes is the one
+"""The lockstep recorder's writer process (tools/trace/writer.py): the file it writes is the one
 the recorder writes in-process, for every format and kind of frame; it is stopped at close; a
 writer that dies or a stream cut short is reported, naming the file, and loses what was sent."""
 
@@ -16,8 +16,8 @@ import pytest
 from trace_support import frames as _frames
 from trace_support import reference as _reference
 
-from canrig.tools.recorder import TraceRecorder, digest_frames
-from canrig.tools.trace_writer import HEADER, TraceWriterError
+from canrig.tools.trace.recorder import TraceRecorder, digest_frames
+from canrig.tools.trace.writer import HEADER, TraceWriterError
 
 
 def _record(path, entries, period, process):
@@ -122,7 +122,7 @@ def test_a_stream_cut_short_keeps_what_came_and_says_so(tmp_path):
         stream += HEADER.pack(len(batch), len(buf), 0) + buf + meta
     cut = bytes(stream[: len(stream) - 7])  # the third batch loses its last bytes
     done = subprocess.run(
-        [sys.executable, "-m", "canrig.tools.trace_writer", str(path), "--sim-period-s", "0.001"],
+        [sys.executable, "-m", "canrig.tools.trace.writer", str(path), "--sim-period-s", "0.001"],
         input=cut,
         capture_output=True,
         timeout=120,
@@ -135,7 +135,7 @@ def test_a_stream_cut_short_keeps_what_came_and_says_so(tmp_path):
 
 def test_bad_arguments_name_the_option():
     done = subprocess.run(
-        [sys.executable, "-m", "canrig.tools.trace_writer", "t.log", "--sim-period-s", "fast"],
+        [sys.executable, "-m", "canrig.tools.trace.writer", "t.log", "--sim-period-s", "fast"],
         capture_output=True,
         text=True,
         timeout=120,
@@ -156,7 +156,7 @@ def _writers_of(pid):
                 cmd = fh.read()
         except OSError:
             continue
-        if ppid == pid and b"canrig.tools.trace_writer" in cmd:
+        if ppid == pid and b"canrig.tools.trace.writer" in cmd:
             found.append(int(d))
     return found
 
@@ -195,7 +195,7 @@ def _plain(seed, ticks, burst_every=0):
 @pytest.mark.parametrize("burst_every", [0, 997])
 @pytest.mark.parametrize("rate_hz", [1000.0, 128.0, 7.0, 333.0, 10000.0, 1234.5, 1e6])
 def test_batches_formatted_at_once_are_python_cans_lines(tmp_path, rate_hz, burst_every):
-    """Plain frames: the writer formats whole batches with numpy (tools/candump_batch.py) where it
+    """Plain frames: the writer formats whole batches with numpy (tools/trace/candump_batch.py) where it
     can prove the stamps, frame by frame where not (128 Hz and 1234.5 Hz stamps sit near half
     microseconds, 1 MHz SYNCs 1 us apart); either way python-can's bytes."""
     entries = _plain(int(rate_hz) + burst_every, 3000, burst_every)
@@ -209,8 +209,8 @@ def test_batches_formatted_at_once_are_python_cans_lines(tmp_path, rate_hz, burs
 
 def test_batches_at_once_late_in_a_long_run(tmp_path, monkeypatch):
     """At 2e4 s of simulated time, against every stamp formatted from its float."""
-    import canrig.tools.recorder as recorder_module
-    from canrig.tools.trace_writer import encode_batch
+    import canrig.tools.trace.recorder as recorder_module
+    from canrig.tools.trace.writer import encode_batch
 
     entries = _plain(9, 3000)
     fast = TraceRecorder(tmp_path / "a.log", sim_period_s=0.001, process=False)

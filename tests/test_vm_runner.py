@@ -1,4 +1,4 @@
-"""``canrig.tools.socketcan_vm`` (``make test-socketcan``) on the host, without booting a VM: kernel
+"""``tests/socketcan_vm.py`` (``make test-socketcan``) on the host, without booting a VM: kernel
 choice, what counts as installed, the guest's script, exit status, stage times, the VM stopped on
 timeout. The VM itself is exercised by ``make test-socketcan`` (docs/socketcan.md)."""
 
@@ -11,8 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-
-from canrig.tools import socketcan_vm as vm
+import socketcan_vm as vm
 
 
 def test_find_kernel_takes_the_newest_image_with_vcan(tmp_path):

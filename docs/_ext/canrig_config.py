@@ -2,7 +2,7 @@
 
 Every table of ``config.toml`` is bound to a frozen dataclass (``bind`` / ``to_table`` in the
 configuration-file module). This directive finds the tables the way a run does: it resolves the
-default configuration of every (plant, law) with :func:`canrig.tools.runconfig.resolve` and takes
+default configuration of every (plant, law) with :func:`canrig.tools.run.config.resolve` and takes
 the dataclass behind each part of the result (``[run]``, ``[rig]``, ``[rig.<plant>]``,
 ``[controller]``, ``[controller.realtime]``, ``[controller.drive]``, ``[controller.<plant>]`` and
 each law's tables). For
@@ -149,7 +149,7 @@ class Table:
 def collect() -> list[Table]:
     """Every table of the configuration, in the order a ``config.toml`` holds them."""
     from canrig.firmware_py.apps import APPS, laws_for
-    from canrig.tools.runconfig import resolve
+    from canrig.tools.run.config import resolve
 
     tables: dict[str, Table] = {}
     for plant in APPS:

@@ -72,7 +72,7 @@ class JointSpec:
     A *set-point* joint (the SEA link) has a ``target_rad`` and a ``motion_end_s`` after which
     its reference is at rest. A *tracking* joint (the arm's, whose reference moves forever) has
     both ``None``: there is no target to overshoot and no rest to vibrate about, so the metrics
-    measure it against the moving reference (see :mod:`canrig.tools.metrics`).
+    measure it against the moving reference (see :mod:`canrig.tools.run.metrics`).
     """
 
     name: str

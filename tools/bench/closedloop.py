@@ -40,8 +40,8 @@ from canrig.rig_sim.node import RigNode
 from canrig.tools.bench.lockstep import PAIRS, _lockstep_run, _min, _now, _per
 from canrig.tools.bench.recorder import TRACED, _paired_recorder, _recorder, _recorder_inside, _recorder_line
 from canrig.tools.bench.report import grid
-from canrig.tools.buses import BusSpec
-from canrig.tools.runconfig import resolve
+from canrig.tools.bus.specs import BusSpec
+from canrig.tools.run.config import resolve
 
 __all__ = ["LOCKSTEP", "PAIRS", "RATIO_TARGET", "digest_ok", "measure", "table", "to_json"]
 

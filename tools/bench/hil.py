@@ -35,7 +35,7 @@ class _Standalone:
 
     def __init__(self, out: Path) -> None:
         self.server = subprocess.Popen(
-            [PY, "-m", "canrig.tools.busserver", "--sched-fifo", "10"],
+            [PY, "-m", "canrig.tools.bus.server", "--sched-fifo", "10"],
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
         )

@@ -15,10 +15,10 @@ from canrig.firmware_py.config import build_app
 from canrig.firmware_py.loop import LockstepLoop
 from canrig.rig_sim.node import RigNode
 from canrig.rig_sim.service import RigService
-from canrig.tools.buses import BusSpec
-from canrig.tools.recorder import TraceRecorder
-from canrig.tools.runconfig import resolve
-from canrig.tools.samples import SampleStream
+from canrig.tools.bus.specs import BusSpec
+from canrig.tools.run.config import resolve
+from canrig.tools.run.samples import SampleStream
+from canrig.tools.trace.recorder import TraceRecorder
 
 __all__ = ["CLOCKS", "PAIRS"]
 

@@ -14,7 +14,7 @@ import time
 from typing import Any
 
 from canrig.tools.bench.report import grid
-from canrig.tools.runconfig import resolve
+from canrig.tools.run.config import resolve
 from canrig.tools.sweep.execute import results
 
 __all__ = ["CONTENDERS", "measure", "table", "to_json"]

@@ -58,7 +58,7 @@ REALTIME: dict[str, object] = {"mode": "realtime", "rig": "process", "bus": "rem
 def _main(args: argparse.Namespace) -> int:
     if args.lockstep:
         return run_and_report({**LOCKSTEP, **EXPERIMENT}, None, args.out, quiet=False)
-    from canrig.tools.rundir import default_run_dir  # imported late (matplotlib): keeps `canrig --help` fast
+    from canrig.tools.run.folder import default_run_dir  # imported late (matplotlib): keeps `canrig --help` fast
 
     out = args.out if args.out is not None else default_run_dir("sea", "rise-fir")
     code = run_and_report({**REALTIME, **EXPERIMENT}, None, out, quiet=False)

@@ -127,7 +127,7 @@ def _configure(args: argparse.Namespace) -> int:
     from canrig.firmware_py.config import build_app
     from canrig.tools.drive.link import open_link
     from canrig.tools.drive.report import configure
-    from canrig.tools.runconfig import resolve
+    from canrig.tools.run.config import resolve
 
     overrides = {"plant": args.plant, "rate_hz": args.rate, "mode": args.mode, "profile": args.profile}
     if args.mode == "realtime":

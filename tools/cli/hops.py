@@ -45,11 +45,11 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from canrig.tools import session
     from canrig.tools.cli.common import format_metrics
-    from canrig.tools.hopreport import hop_table, load_marks, summarise, write_json
-    from canrig.tools.runconfig import resolve
-    from canrig.tools.rundir import default_run_dir
+    from canrig.tools.measure.hops import hop_table, load_marks, summarise, write_json
+    from canrig.tools.run import session
+    from canrig.tools.run.config import resolve
+    from canrig.tools.run.folder import default_run_dir
 
     overrides = {
         "plant": args.plant,

@@ -9,7 +9,7 @@ from typing import Any
 
 from canrig.firmware_py.apps import APPS
 from canrig.tools.cli.common import Progress, UsageError, nonneg_int, positive_float
-from canrig.tools.runconfig import BUSES, MODES, RIGS, Resolved, resolve
+from canrig.tools.run.config import BUSES, MODES, RIGS, Resolved, resolve
 
 __all__ = ["add_subparser"]
 
@@ -120,7 +120,7 @@ def _analyse(trace: Path, settings: Any, out: Path, base_doc: dict[str, Any]) ->
     from canrig.tools.identify.output import summary_lines, write_outputs
     from canrig.tools.identify.series import SeriesError
     from canrig.tools.identify.window import WindowError
-    from canrig.tools.replay.reader import TraceError
+    from canrig.tools.trace.reader import TraceError
 
     try:
         ident = identify_trace(trace, settings)
@@ -155,7 +155,7 @@ def _from_trace(args: argparse.Namespace) -> int:
         rate, source = None, ""
     fir, zvdd = _planner_tables(config, {})
     settings = _settings(resolved, fir, zvdd, args, rate_hz=rate, rate_source=source, window=_window(args.window))
-    from canrig.tools.rundir import default_run_dir
+    from canrig.tools.run.folder import default_run_dir
 
     out = args.out if args.out is not None else default_run_dir("sea", "identify")
     if config is None:
@@ -165,8 +165,8 @@ def _from_trace(args: argparse.Namespace) -> int:
 
 
 def _experiment(args: argparse.Namespace) -> int:
-    from canrig.tools import session
-    from canrig.tools.rundir import default_run_dir
+    from canrig.tools.run import session
+    from canrig.tools.run.folder import default_run_dir
 
     if args.window:
         raise UsageError("--window applies to a TRACE; the experiment's window is its own plan")

@@ -71,7 +71,7 @@ def build_options(args: argparse.Namespace):  # -> MonitorOptions
     :raises UsageError: for a record file without a trace suffix.
     """
     from canrig.tools.monitor.listen import MonitorOptions
-    from canrig.tools.recorder import trace_format
+    from canrig.tools.trace.recorder import trace_format
 
     if args.record is not None:
         try:
@@ -82,7 +82,7 @@ def build_options(args: argparse.Namespace):  # -> MonitorOptions
     rate = args.rate
     counts = (400_000, 65_536)
     if args.config is not None:
-        from canrig.tools.runconfig import resolve
+        from canrig.tools.run.config import resolve
 
         r = resolve(args.config)
         if r.run.plant == "sea":
@@ -104,7 +104,7 @@ def build_options(args: argparse.Namespace):  # -> MonitorOptions
 
 def open_monitor_bus(args: argparse.Namespace):  # -> can.BusABC
     """The bus of ``--url`` or ``-i/-c/-b``."""
-    from canrig.tools.buses import BusSpec
+    from canrig.tools.bus.specs import BusSpec
 
     if args.url and (args.interface or args.channel):
         raise UsageError("give either --url or -i/-c, not both")

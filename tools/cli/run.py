@@ -8,10 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from canrig.firmware_py.apps import APPS, laws_for
-from canrig.tools.busserver import RELAYS
+from canrig.tools.bus.server import RELAYS
 from canrig.tools.cli.common import Progress, UsageError, format_metrics, nonneg_int, positive_float
-from canrig.tools.recorder import trace_format
-from canrig.tools.runconfig import BUSES, MODES, RIGS, resolve
+from canrig.tools.run.config import BUSES, MODES, RIGS, resolve
+from canrig.tools.trace.recorder import trace_format
 
 __all__ = ["add_process_arguments", "add_subparser", "cpu_spec", "run_and_report"]
 
@@ -165,8 +165,8 @@ def run_and_report(
     monitor: bool = False,
 ) -> int:
     """Resolve, run, print the table; return the exit status."""
-    from canrig.tools import session  # imported late (matplotlib): keeps `canrig --help` and `canrig replay` fast
-    from canrig.tools.rundir import default_run_dir
+    from canrig.tools.run import session  # imported late (matplotlib): keeps `canrig --help` and `canrig replay` fast
+    from canrig.tools.run.folder import default_run_dir
 
     if trace is not None:
         try:
@@ -222,7 +222,7 @@ def _main(args: argparse.Namespace) -> int:
         "faults": args.faults,
         "force": args.force,
     }
-    from canrig.tools.session import RunOptions
+    from canrig.tools.run.session import RunOptions
 
     return run_and_report(
         overrides,

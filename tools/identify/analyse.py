@@ -1,7 +1,7 @@
 """One identification from a trace: decode, choose the window, fit, derive K and M, retune.
 
 :func:`identify_frames` is pure (frames in, :class:`Identification` out); :func:`identify_trace`
-reads the file with :func:`canrig.tools.replay.reader.read_trace` first.
+reads the file with :func:`canrig.tools.trace.reader.read_trace` first.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from canrig.tools.identify.physical import Physical, physical_parameters
 from canrig.tools.identify.series import SeaSeries, decode_sea
 from canrig.tools.identify.tuning import DEFAULT_MARGIN, Tuning, tune
 from canrig.tools.identify.window import Window, WindowError, auto_window, select
-from canrig.tools.replay.reader import read_trace
+from canrig.tools.trace.reader import read_trace
 
 __all__ = ["MIN_CYCLES", "Identification", "Settings", "identify_frames", "identify_trace"]
 

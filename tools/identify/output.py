@@ -10,7 +10,7 @@ from typing import Any
 from canrig.tools.identify.analyse import Identification
 from canrig.tools.identify.fit import Estimate
 from canrig.tools.identify.tuning import retuned_doc
-from canrig.tools.runconfig import write_config
+from canrig.tools.run.config import write_config
 
 __all__ = ["METHOD", "summary_lines", "to_json", "write_outputs"]
 

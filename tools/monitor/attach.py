@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from canrig.tools.buses import BusSpec
+from canrig.tools.bus.specs import BusSpec
 
 __all__ = ["monitor_attacher"]
 

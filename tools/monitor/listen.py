@@ -2,9 +2,9 @@
 
 :class:`ListenOnly` wraps the python-can bus and offers ``recv`` and ``shutdown`` only, so nothing
 in the monitor can send a frame. Every received frame goes to the state first, then to the trace
-(:class:`~canrig.tools.recorder.TraceRecorder`: the file's suffix picks python-can's writer, as
+(:class:`~canrig.tools.trace.recorder.TraceRecorder`: the file's suffix picks python-can's writer, as
 ``canrig run --trace``; frames are marked ``R``, stamped with wall time since the monitor
-started). Ctrl-C takes effect between two frames (:class:`~canrig.tools.interrupts.InterruptGuard`),
+started). Ctrl-C takes effect between two frames (:class:`~canrig.tools.run.interrupts.InterruptGuard`),
 so the trace file ends with the last frame received, complete.
 
 It stops after *duration_s*, when the bus has been quiet for *idle_exit_s* after the first frame,
@@ -23,10 +23,10 @@ from typing import Any, TextIO
 
 import can
 
-from canrig.tools.interrupts import InterruptGuard
 from canrig.tools.monitor.state import MonitorState
 from canrig.tools.monitor.views import event_line, rich_view, status_line, summary_lines
-from canrig.tools.recorder import TraceRecorder
+from canrig.tools.run.interrupts import InterruptGuard
+from canrig.tools.trace.recorder import TraceRecorder
 
 __all__ = ["VIEWS", "ListenOnly", "MonitorOptions", "run_monitor"]
 

@@ -2,7 +2,7 @@
 
 A recorded bus trace is fed, in the order the controller saw it, into a controller rebuilt from a
 configuration, and every frame the controller sends is compared byte for byte with the recorded
-one (:func:`~canrig.tools.replay.engine.replay_trace`). Modules: :mod:`~canrig.tools.replay.reader`
+one (:func:`~canrig.tools.replay.engine.replay_trace`). Modules: :mod:`~canrig.tools.trace.reader`
 (robust trace reading), :mod:`~canrig.tools.replay.order` (a listener's log back in bus order),
 :mod:`~canrig.tools.replay.frames` (what the DBC says about a frame),
 :mod:`~canrig.tools.replay.view` (who sent each frame, the ticks, how the run began and ended),
@@ -14,8 +14,8 @@ bus: feeding, tick segmentation, comparison), :mod:`~canrig.tools.replay.report`
 """
 
 from canrig.tools.replay.engine import ReplaySetupError, replay_trace
-from canrig.tools.replay.reader import TraceError, read_trace
 from canrig.tools.replay.report import ReplayReport, format_report, report_json
+from canrig.tools.trace.reader import TraceError, read_trace
 
 __all__ = [
     "ReplayReport",

@@ -39,8 +39,8 @@ from canrig.dbc.codec import get_codec
 from canrig.runtime.errors import CanrigError
 from canrig.tools.replay.clock import VirtualClock
 from canrig.tools.replay.frames import same_frame, sync_id
-from canrig.tools.replay.reader import TraceFrame
 from canrig.tools.replay.view import TraceView
+from canrig.tools.trace.reader import TraceFrame
 
 __all__ = ["Divergence", "ReplayBus", "ReplayStopped", "TraceEnded", "classify"]
 

@@ -1,6 +1,6 @@
 """``replay_trace``: rebuild the controller from a configuration and run it against a trace.
 
-The controller is built exactly as ``canrig run`` builds it (:func:`canrig.tools.runconfig.resolve`,
+The controller is built exactly as ``canrig run`` builds it (:func:`canrig.tools.run.config.resolve`,
 :func:`canrig.firmware_py.config.build_app`) and runs in the real loop of the recorded run's mode —
 :class:`~canrig.firmware_py.loop.LockstepLoop`, or for a real-time run
 :class:`~canrig.tools.replay.clock.ReplayRealtimeLoop` (the real-time loop on a scheduler fed from
@@ -22,15 +22,15 @@ from canrig.firmware_py.config import build_app
 from canrig.firmware_py.loop import ControlLoop, LockstepLoop
 from canrig.firmware_py.result import LoopResult
 from canrig.runtime.errors import CanrigError
-from canrig.tools.recorder import digest_frames
 from canrig.tools.replay.bus import ReplayBus, ReplayStopped
 from canrig.tools.replay.clock import ReplayRealtimeLoop, VirtualClock
 from canrig.tools.replay.order import bus_order
-from canrig.tools.replay.reader import TraceFrame, read_trace
 from canrig.tools.replay.report import ReplayReport, cross_check
 from canrig.tools.replay.timeline import Normalized, Timeline, normalize, spread
 from canrig.tools.replay.view import TraceView, attribute
-from canrig.tools.runconfig import Resolved, resolve
+from canrig.tools.run.config import Resolved, resolve
+from canrig.tools.trace.reader import TraceFrame, read_trace
+from canrig.tools.trace.recorder import digest_frames
 
 __all__ = ["ReplaySetupError", "find_config", "replay_trace"]
 
@@ -234,7 +234,7 @@ def replay_trace(
 
     :param all_divergences: record every divergence instead of stopping at the first.
     :param progress: called as ``progress(tick, ticks)`` every 250 ticks of each replay.
-    :raises canrig.tools.replay.reader.TraceError: the trace cannot be read (file, line, what).
+    :raises canrig.tools.trace.reader.TraceError: the trace cannot be read (file, line, what).
     :raises ReplaySetupError: no configuration found.
     :raises canrig.runtime.configfile.ConfigError: the configuration is invalid.
     """

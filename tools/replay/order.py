@@ -22,7 +22,7 @@ left as they are.
 
 from __future__ import annotations
 
-from canrig.tools.replay.reader import TraceFrame
+from canrig.tools.trace.reader import TraceFrame
 
 __all__ = ["MAX_REORDER_S", "bus_order"]
 

@@ -2,7 +2,7 @@
 
 :func:`canrig.tools.replay.engine.replay_trace` checks the controller against a trace; this module
 checks the *plant's side*. The real :class:`~canrig.rig_sim.node.RigNode` is rebuilt from the
-trace's configuration (:func:`canrig.tools.runconfig.resolve`, as ``canrig run`` builds it) and fed,
+trace's configuration (:func:`canrig.tools.run.config.resolve`, as ``canrig run`` builds it) and fed,
 in recorded order, every frame of the trace that the rig did not send itself (the controller's
 NMT, SYNC, controlwords, torque commands and heartbeats; foreign frames too, which it ignores).
 Every frame it answers with is compared, byte for byte, with the next frame the rig sent in the
@@ -46,9 +46,9 @@ from canrig.tools.replay.frames import (
     same_frame,
     sync_id,
 )
-from canrig.tools.replay.reader import TraceFrame, read_trace
 from canrig.tools.replay.rigreport import format_rig_report, rig_report_json
-from canrig.tools.runconfig import resolve
+from canrig.tools.run.config import resolve
+from canrig.tools.trace.reader import TraceFrame, read_trace
 
 __all__ = ["RigDivergence", "RigReplayReport", "format_rig_report", "is_rig_frame", "replay_rig", "rig_report_json"]
 
@@ -220,7 +220,7 @@ def replay_rig(
     recorded controller frames of *trace* and compare its answers with the recorded rig frames.
 
     :param all_divergences: record every divergence instead of stopping at the first.
-    :raises canrig.tools.replay.reader.TraceError: the trace cannot be read (file, line, what).
+    :raises canrig.tools.trace.reader.TraceError: the trace cannot be read (file, line, what).
     :raises canrig.tools.replay.engine.ReplaySetupError: no configuration found.
     :raises canrig.runtime.configfile.ConfigError: the configuration is invalid.
     """
@@ -254,7 +254,7 @@ def replay_rig(
     faults = [parse_fault(s) for s in resolved.run.faults]
     rig_out = _Capture()
     rig_tx: can.BusABC = rig_out
-    if any(f.side == "rig" for f in faults):  # the seeds of canrig run's injectors (tools/session.py)
+    if any(f.side == "rig" for f in faults):  # the seeds of canrig run's injectors (tools/run/session.py)
         rig_tx = FaultyBus(rig_out, [f for f in faults if f.side == "rig"], seed=2 * setup.seed + 1, period_s=period)
     ctrl_out = _Capture()
     ctrl_tx: can.BusABC = ctrl_out

@@ -18,8 +18,8 @@ from pathlib import Path
 
 from canrig.runtime.errors import CanrigError
 from canrig.tools.replay.engine import replay_trace
-from canrig.tools.replay.reader import READABLE_SUFFIXES, TraceError, read_trace_head
 from canrig.tools.replay.report import ReplayReport, format_report
+from canrig.tools.trace.reader import READABLE_SUFFIXES, TraceError, read_trace_head
 
 __all__ = ["SuiteLine", "find_traces", "run_suite"]
 

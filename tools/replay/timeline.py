@@ -33,8 +33,8 @@ from dataclasses import dataclass, field
 
 from canrig.dbc.canopen import Controlword, names_for_node
 from canrig.dbc.codec import get_codec
-from canrig.tools.replay.reader import TraceFrame
 from canrig.tools.replay.view import Role, Tick, TraceView, signal
+from canrig.tools.trace.reader import TraceFrame
 
 __all__ = ["Decision", "Normalized", "Timeline", "normalize", "spread"]
 

@@ -28,7 +28,7 @@ from canrig.dbc.canopen import NMT, Controlword
 from canrig.dbc.codec import get_codec
 from canrig.dbc.e2e import SYNC_COUNTER_MAX
 from canrig.tools.replay.frames import in_dbc, is_controller_frame, sync_id
-from canrig.tools.replay.reader import TraceFrame
+from canrig.tools.trace.reader import TraceFrame
 
 __all__ = ["Ending", "Role", "Tick", "TraceView", "attribute", "signal"]
 

@@ -1,7 +1,7 @@
 """``canrig report``: every law of both papers on its plant, the papers' figures, and what held.
 
 :func:`build_report` runs the plan (:mod:`canrig.tools.report.plan`) in lockstep through
-:func:`canrig.tools.session.run` (up to two worker processes), draws the figures
+:func:`canrig.tools.run.session.run` (up to two worker processes), draws the figures
 (:mod:`canrig.tools.report.figures_sea`, :mod:`canrig.tools.report.figures_arm`), computes the tables
 (:mod:`canrig.tools.report.analysis`), checks the papers' claims (:mod:`canrig.tools.report.claims`) and writes
 ``report.md`` (:mod:`canrig.tools.report.markdown`).
@@ -35,7 +35,7 @@ from canrig.tools.report.plan import (
     nominal_link_frequency,
     sweep_run_name,
 )
-from canrig.tools.runconfig import resolve
+from canrig.tools.run.config import resolve
 
 __all__ = ["ReportError", "build_report"]
 

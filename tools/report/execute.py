@@ -38,8 +38,8 @@ def _run_one(spec: RunSpec, out_dir: str) -> tuple[dict[str, Any], int, float]:
     """Worker: resolve the spec's configuration and run it (importable, so it pickles)."""
     import tomli_w
 
-    from canrig.tools import session
-    from canrig.tools.runconfig import resolve
+    from canrig.tools.run import session
+    from canrig.tools.run.config import resolve
 
     t0 = time.monotonic()
     fd, path = tempfile.mkstemp(suffix=".toml", prefix="canrig-report-")

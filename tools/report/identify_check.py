@@ -104,7 +104,7 @@ def identify_runs(run_dirs: Mapping[float, Path]) -> dict[float, Identified]:
     """Identify each experiment's trace (window from the end of the approach, as ``canrig identify``)."""
     from canrig.tools.identify.analyse import Settings, identify_trace
     from canrig.tools.identify.output import to_json
-    from canrig.tools.runconfig import resolve
+    from canrig.tools.run.config import resolve
 
     exc = ExcitationParams()
     fir = resolve(None, {"plant": "sea", "law": "rise-fir"}).controller.tables["fir"]

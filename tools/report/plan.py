@@ -1,6 +1,6 @@
 """What ``canrig report`` runs: every law on its plant, plus paper A's robustness sweep.
 
-Every run is a normal lockstep run through :func:`canrig.tools.session.run` (real frames over a fresh
+Every run is a normal lockstep run through :func:`canrig.tools.run.session.run` (real frames over a fresh
 virtual bus), with its own run folder under ``DIR/runs/<name>/``.
 """
 

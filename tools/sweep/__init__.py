@@ -18,7 +18,7 @@ from typing import Any
 
 from canrig.firmware_py.apps import laws_for
 from canrig.runtime.errors import CanrigError
-from canrig.tools.runconfig import resolve
+from canrig.tools.run.config import resolve
 from canrig.tools.sweep.draw import DISTRIBUTIONS
 from canrig.tools.sweep.execute import ClusterError, results
 from canrig.tools.sweep.output import summarise, write_csv, write_json, write_plot

@@ -17,8 +17,8 @@ from canrig.firmware_py.loop import LockstepLoop
 from canrig.rig_sim.config import rig_setup_from_doc
 from canrig.rig_sim.node import RigNode
 from canrig.rig_sim.service import RigService
-from canrig.tools.buses import BusSpec
-from canrig.tools.metrics import joint_metrics
+from canrig.tools.bus.specs import BusSpec
+from canrig.tools.run.metrics import joint_metrics
 from canrig.tools.sweep.draw import DISTRIBUTIONS, draw, link_frequency_rad_s, run_seed
 
 __all__ = ["COMPARE_FROM_S", "RESULT_KEYS", "run_index", "run_one"]

@@ -1,6 +1,6 @@
 """What a trace file is and how to check one: the formats a run records (by suffix), the
 ``trace_digest`` of a sequence of frames, and the reconciliation of recorded against sent counts.
-(:mod:`canrig.tools.recorder` re-exports all of it.)"""
+(:mod:`canrig.tools.trace.recorder` re-exports all of it.)"""
 
 from __future__ import annotations
 

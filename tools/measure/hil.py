@@ -1,7 +1,7 @@
 """A hardware-in-the-loop bench on one machine, wired the way a hardware user wires one.
 
 Nothing of it is started by the controller: a python-can-remote server
-(``python -m canrig.tools.busserver``, the bus), the rig as a standalone process (``canrig rig``
+(``python -m canrig.tools.bus.server``, the bus), the rig as a standalone process (``canrig rig``
 without bus flags or rate: its bus from python-can's own configuration, ``CAN_INTERFACE=remote
 CAN_CHANNEL=URL`` in its environment, as a drive on a real bus is simply there, and configured
 by the controller over SDO), optionally ``python -m can.logger`` as
@@ -9,7 +9,7 @@ third nodes recording the bus, and then the controller, ``canrig run --rig none 
 (in this process): it resets the nodes (NMT reset-communication), waits for their boot-up
 heartbeats and runs. Every process is stopped by its PID when the bench closes.
 
-:func:`hil_run` is what the tests and the golden traces (``python -m canrig.tools.golden``) use.
+:func:`hil_run` is what the tests and the golden traces (``python tests/golden.py``) use.
 """
 
 from __future__ import annotations
@@ -25,9 +25,9 @@ import can
 
 from canrig.dbc.canopen import NmtState
 from canrig.dbc.codec import get_codec
-from canrig.tools.procs import Children, python_module
-from canrig.tools.runconfig import resolve
-from canrig.tools.session import RunOutcome, run
+from canrig.tools.run.config import resolve
+from canrig.tools.run.procs import Children, python_module
+from canrig.tools.run.session import RunOutcome, run
 
 __all__ = ["HilOutcome", "hil_run"]
 
@@ -114,7 +114,10 @@ def hil_run(
     fifo = ["--sched-fifo", str(rig_sched_fifo)] if rig_sched_fifo else []
     try:
         server = children.start(
-            "bus server", python_module("canrig.tools.busserver", *fifo), out_dir / "busserver.log", capture_stdout=True
+            "bus server",
+            python_module("canrig.tools.bus.server", *fifo),
+            out_dir / "busserver.log",
+            capture_stdout=True,
         )
         url = server.readline(timeout_s=timeout_s)
         resolved = resolve(None, {**overrides, "rig": "none", "bus": "external", "interface": "remote", "channel": url})

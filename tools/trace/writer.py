@@ -2,7 +2,7 @@
 
 In lockstep the loop, the rig and the recorder share one thread, and formatting a candump line
 (the stamp, the id, the data in hex) costs three times what handing the frame over does. So a
-lockstep recorder (:class:`canrig.tools.recorder.TraceRecorder`) keeps in the loop's process
+lockstep recorder (:class:`canrig.tools.trace.recorder.TraceRecorder`) keeps in the loop's process
 only what it must: the frames' order, the counts and ``trace_digest``; per batch it sends this
 process the bytes the digest is computed over, one byte per frame for the direction and the data
 length, and the full fields of any frame that is not plain. This process rebuilds the frames and
@@ -27,10 +27,10 @@ Stream (the process's standard input), per batch::
 Answer (standard output, JSON lines): ``{"ready": true}`` once started (its imports done, the file
 open), and at the end ``{"frames": N, "trace_digest": hex, "cpu_s": s,
 "frames_cpu_s": s, "frames_at_once": N}`` (its CPU time in all, and from the first frame on; the
-frames it formatted a batch at a time, :mod:`canrig.tools.candump_batch`), or
+frames it formatted a batch at a time, :mod:`canrig.tools.trace.candump_batch`), or
 ``{"error": "..."}`` (exit status 1).
 
-Run as ``python -m canrig.tools.trace_writer PATH --sim-period-s S [--channel NAME]``.
+Run as ``python -m canrig.tools.trace.writer PATH --sim-period-s S [--channel NAME]``.
 """
 
 from __future__ import annotations
@@ -125,7 +125,7 @@ class WriterProcess:
 
     def __init__(self, path: Path, sim_period_s: float, channel: str) -> None:
         self.path = path
-        cmd = [sys.executable, "-m", "canrig.tools.trace_writer", str(path)]
+        cmd = [sys.executable, "-m", "canrig.tools.trace.writer", str(path)]
         cmd += ["--sim-period-s", repr(sim_period_s), "--channel", channel]
         self._proc = subprocess.Popen(
             cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
@@ -139,7 +139,7 @@ class WriterProcess:
         #: the writer's CPU time, s, in all and from its first frame on (known after :meth:`finish`)
         self.cpu_s: float | None = None
         self.frames_cpu_s: float | None = None
-        #: frames the writer formatted at once (tools/candump_batch.py), known after :meth:`finish`
+        #: frames the writer formatted at once (tools/trace/candump_batch.py), known after :meth:`finish`
         self.frames_at_once = 0
 
     def wait_ready(self, timeout_s: float = 60.0) -> None:
@@ -283,12 +283,12 @@ def _read(stream: IO[bytes], n: int) -> bytes:
 
 def main(argv: list[str] | None = None) -> int:
     """The writer: read batches from standard input until it ends, answer on standard output."""
-    ap = argparse.ArgumentParser(prog="python -m canrig.tools.trace_writer", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m canrig.tools.trace.writer", description=__doc__.split("\n")[0])
     ap.add_argument("path", type=Path, help="the trace file to write")
     ap.add_argument("--sim-period-s", type=float, required=True, help="the SYNC period, s")
     ap.add_argument("--channel", default="canrig", help="the channel name written into the trace")
     args = ap.parse_args(argv)
-    from canrig.tools.recorder import TraceRecorder
+    from canrig.tools.trace.recorder import TraceRecorder
 
     rec: TraceRecorder | None = None
     plain: list[tuple[bytes, bytes]] = []  # consecutive batches of plain frames, not written yet

@@ -3,7 +3,7 @@
 ``direct`` connections share a fresh channel of canrig's lean in-process bus
 (:mod:`canrig.runtime.directbus`, python-can interface ``canrig_direct``); ``virtual`` ones a fresh
 channel of python-can's own in-process bus; ``remote`` connections go to the
-python-can-remote server started for the run (:mod:`canrig.tools.busserver`); ``external`` ones are
+python-can-remote server started for the run (:mod:`canrig.tools.bus.server`); ``external`` ones are
 whatever python-can opens for ``interface``/``channel``/``bitrate`` (or its configuration files
 and environment when those are empty).
 """

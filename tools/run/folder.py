@@ -9,10 +9,10 @@ from pathlib import Path
 from typing import Any
 
 from canrig.runtime.faults import Fault, FaultReason
-from canrig.tools.metrics import joint_metrics
-from canrig.tools.plots import plot_run
-from canrig.tools.runconfig import Resolved, write_config
-from canrig.tools.samples import SampleStream
+from canrig.tools.run.config import Resolved, write_config
+from canrig.tools.run.metrics import joint_metrics
+from canrig.tools.run.plots import plot_run
+from canrig.tools.run.samples import SampleStream
 
 __all__ = ["build_metrics", "default_run_dir", "write_run_folder"]
 

@@ -1,8 +1,8 @@
 """Golden traces: one short recorded run per (plant, law), replayed by the test suite.
 
-``python -m canrig.tools.golden`` lists every (plant, law) of the registries (:data:`canrig.firmware_py.apps.APPS`,
+``python tests/golden.py`` lists every (plant, law) of the registries (:data:`canrig.firmware_py.apps.APPS`,
 :func:`~canrig.firmware_py.apps.laws_for`) with the state of its golden trace and replays each one that
-exists. ``python -m canrig.tools.golden --write [PLANT/LAW ...]`` records them again (all, or the named
+exists. ``python tests/golden.py --write [PLANT/LAW ...]`` records them again (all, or the named
 ones): 2 s at 1 kHz in lockstep with the default configuration, into
 ``tests/data/traces/<plant>-<law>/`` as ``trace.log.gz`` (candump format, gzip-compressed),
 ``config.toml`` and ``metrics.json``.
@@ -13,7 +13,7 @@ a real-time recording differs in its timing every time it is made (record them b
 - ``sea-rise-fir-realtime``: 2 s of real time at 1 kHz with the rig as a process over a
   python-can-remote bus, the drive delaying 1 % of its encoder frames (``delay=0.01:2@ENCODERS_1``),
   so the trace holds held ticks, skipped ticks (SYNC counter jumps) and stale feedback;
-- ``sea-rise-fir-hil``: hardware in the loop (:mod:`canrig.tools.hilbench`): a standalone
+- ``sea-rise-fir-hil``: hardware in the loop (:mod:`canrig.tools.measure.hil`): a standalone
   ``canrig rig`` on a python-can-remote bus and ``canrig run --rig none`` in real time at 500 Hz
   for 2 s, its own trace (``trace.log.gz``) and ``python -m can.logger``'s trace of the same bus
   (``can-logger.log.gz``), both replayed with the run's ``config.toml``.
@@ -90,8 +90,8 @@ def record(plant: str, law: str, root: Path = GOLDEN_DIR) -> Path:
 
     :returns: the golden folder.
     """
-    from canrig.tools import session
-    from canrig.tools.runconfig import resolve
+    from canrig.tools.run import session
+    from canrig.tools.run.config import resolve
 
     # recorded on python-can's own virtual bus (the reference transport; the direct bus gives the
     # same trace_digest, tests/test_directbus.py), so re-recording unchanged behaviour stays byte-identical
@@ -113,9 +113,9 @@ def record_extra(name: str, root: Path = GOLDEN_DIR) -> Path:
 
     :raises RuntimeError: the recording has no deadline miss, or did not complete.
     """
-    from canrig.tools import session
-    from canrig.tools.hilbench import hil_run
-    from canrig.tools.runconfig import resolve
+    from canrig.tools.measure.hil import hil_run
+    from canrig.tools.run import session
+    from canrig.tools.run.config import resolve
 
     overrides = EXTRAS[name]
     dest = root / name
@@ -165,13 +165,13 @@ def _select(names: list[str], write: bool) -> list[str]:
             chosen.append(known[name])
         else:
             raise SystemExit(
-                f"python -m canrig.tools.golden: unknown golden trace {name!r} (known: {', '.join([*known, *EXTRAS])})"
+                f"python tests/golden.py: unknown golden trace {name!r} (known: {', '.join([*known, *EXTRAS])})"
             )
     return chosen
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m canrig.tools.golden", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python tests/golden.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--write", action="store_true", help="record the golden traces again (reviewed changes only)")
     p.add_argument("--dir", type=Path, default=GOLDEN_DIR, help=f"golden folder (default {GOLDEN_DIR})")
     p.add_argument(

@@ -46,7 +46,7 @@ def plot_run(columns: Sequence[str], rows: Any, joints: Sequence[Any], path: str
     """Write ``plot.png``: link/joint positions and targets, motor theta and theta_d (if the
     application logs them), and torque demand/command with the limit.
 
-    :param rows: a sequence of rows, or a :class:`canrig.tools.samples.SampleStream` (long runs
+    :param rows: a sequence of rows, or a :class:`canrig.tools.run.samples.SampleStream` (long runs
         are drawn as a min/max envelope of at most :data:`MAX_POINTS` points per curve).
     """
     if not len(rows):

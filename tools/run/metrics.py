@@ -57,7 +57,7 @@ CHUNK_ROWS = 65536
 def joint_metrics(columns: Sequence[str], rows: Sequence[tuple] | Any, joint: Any) -> dict[str, Any]:
     """Metrics of one joint (a :class:`canrig.firmware_py.apps.JointSpec`) from the sample table.
 
-    :param rows: a sequence of rows, or a :class:`canrig.tools.samples.SampleStream` (read back
+    :param rows: a sequence of rows, or a :class:`canrig.tools.run.samples.SampleStream` (read back
         in chunks of :data:`CHUNK_ROWS`: memory does not grow with the run).
     """
     if hasattr(rows, "chunks"):

@@ -12,7 +12,7 @@ experiment's time axis; real-time traces with wall time since the recorder start
 the frames are buffered and written while the loop waits for its next deadline
 (:meth:`service`), so file I/O never delays a tick. In lockstep, where a spare CPU exists (two or
 more, and not a worker of a process pool), the file is written by a writer process beside the
-loop (:mod:`canrig.tools.trace_writer`):
+loop (:mod:`canrig.tools.trace.writer`):
 the loop's process keeps the order, the counts and the digest and hands each batch over as the
 digest's bytes, a third of what formatting the lines costs. Frames the controller sent are marked
 ``T``, the rest ``R``.
@@ -42,9 +42,9 @@ from typing import Any, BinaryIO
 import can
 
 from canrig.dbc.codec import get_codec
-from canrig.tools.candump_batch import _DIGITS3, CandumpBatch, _TimeText
-from canrig.tools.trace_files import TRACE_FORMATS, digest_frames, frame_digest_bytes, reconcile, trace_format
-from canrig.tools.trace_writer import WriterProcess, encode_batch
+from canrig.tools.trace.candump_batch import _DIGITS3, CandumpBatch, _TimeText
+from canrig.tools.trace.files import TRACE_FORMATS, digest_frames, frame_digest_bytes, reconcile, trace_format
+from canrig.tools.trace.writer import WriterProcess, encode_batch
 
 __all__ = ["TRACE_FORMATS", "TraceRecorder", "digest_frames", "frame_digest_bytes", "reconcile", "trace_format"]
 
@@ -71,12 +71,12 @@ class TraceRecorder:
         :attr:`batch` frames as the run goes.
     :param channel: channel name written into the trace.
     :param process: in simulated time (and not *deferred*), write the file in a writer process
-        (:mod:`canrig.tools.trace_writer`; the same bytes); ``None``: where this process may run
+        (:mod:`canrig.tools.trace.writer`; the same bytes); ``None``: where this process may run
         on two CPUs or more and is not itself a worker of a process pool (the report's runs, two
         at a time, share the CPUs already).
     :raises ValueError: for a suffix that is not a trace format (see :func:`trace_format`).
     :raises OSError: the file cannot be opened for writing.
-    :raises canrig.tools.trace_writer.TraceWriterError: (from a write or :meth:`close`) the writer
+    :raises canrig.tools.trace.writer.TraceWriterError: (from a write or :meth:`close`) the writer
         process failed or wrote other frames than this recorder saw.
 
     Per frame, :meth:`on_frame` only queues the frame (and, in wall-time mode, reads the clock);
@@ -105,7 +105,7 @@ class TraceRecorder:
         self.format = trace_format(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._raw: BinaryIO | None = None
-        #: the writer process (lockstep; see :mod:`canrig.tools.trace_writer`), or None: written here
+        #: the writer process (lockstep; see :mod:`canrig.tools.trace.writer`), or None: written here
         self._process: WriterProcess | None = None
         #: the writer process's CPU time, s, in all and for the frames alone (after :meth:`close`;
         #: None when written in-process)
@@ -300,7 +300,7 @@ class TraceRecorder:
 
     def write_plain(self, frame_bytes: bytes, meta: bytes) -> bool:
         """Write a batch given as the writer process's stream carries it (:mod:`~canrig.tools.
-        trace_writer`), all at once (:class:`~canrig.tools.candump_batch.CandumpBatch`), leaving
+        trace_writer`), all at once (:class:`~canrig.tools.trace.candump_batch.CandumpBatch`), leaving
         the stamps' state as :meth:`_write` would; ``False`` (nothing written) when it must go
         frame by frame: not candump in simulated time, a frame not plain, or stamps not provable."""
         period = self.sim_period_s

@@ -6,16 +6,16 @@ Topologies (``[run]`` ``mode``/``rig``/``bus``):
 - real time, rig ``inproc``: the rig serves its own bus connection in a thread of this process;
 - rig ``process``: ``python -m canrig.rig_sim`` as a child process on the same bus;
 - rig ``none``: nothing is started; whatever answers on the bus is the rig (hardware in the loop);
-  ``metrics.json`` ``rig`` is then what the bus showed of it (:class:`~canrig.tools.busview.BusView`).
+  ``metrics.json`` ``rig`` is then what the bus showed of it (:class:`~canrig.tools.bus.view.BusView`).
 
 The bus is a fresh ``direct`` channel (canrig's lean in-process bus), a fresh ``virtual`` channel
 (python-can's), a python-can-remote server started on 127.0.0.1 for the
 run (a child process), or an external python-can bus. The trace is what the controller's
-interface sees (:class:`canrig.tools.recorder.TraceRecorder` fed by the loop). Every child process is
+interface sees (:class:`canrig.tools.trace.recorder.TraceRecorder` fed by the loop). Every child process is
 stopped by its PID when the run ends, however it ends; Ctrl-C still shuts the drives down and
 writes the complete run folder.
 
-Ctrl-C (:class:`~canrig.tools.interrupts.InterruptGuard`) takes effect at a safe point — the loop's
+Ctrl-C (:class:`~canrig.tools.run.interrupts.InterruptGuard`) takes effect at a safe point — the loop's
 checkpoint, after every queued frame was handled and recorded — never in the middle of a frame;
 the loop shuts the drives down, the trace is flushed and the run folder written, and the outcome
 says ``interrupted`` (exit status 130).
@@ -39,14 +39,14 @@ from canrig.rig_sim.service import RigService
 from canrig.runtime.faultbus import FaultyBus, parse_fault
 from canrig.runtime.hops import HopLog
 from canrig.runtime.rt import enter_sched_fifo, pin_cpus
-from canrig.tools.buses import BusSpec
-from canrig.tools.busview import BusView
-from canrig.tools.interrupts import InterruptGuard
-from canrig.tools.procs import Children, python_module
-from canrig.tools.recorder import TraceRecorder, reconcile
-from canrig.tools.runconfig import Resolved, write_config
-from canrig.tools.rundir import build_metrics, write_run_folder
-from canrig.tools.samples import SampleStream
+from canrig.tools.bus.specs import BusSpec
+from canrig.tools.bus.view import BusView
+from canrig.tools.run.config import Resolved, write_config
+from canrig.tools.run.folder import build_metrics, write_run_folder
+from canrig.tools.run.interrupts import InterruptGuard
+from canrig.tools.run.procs import Children, python_module
+from canrig.tools.run.samples import SampleStream
+from canrig.tools.trace.recorder import TraceRecorder, reconcile
 
 __all__ = ["HOP_FILES", "RunOptions", "RunOutcome", "run"]
 
@@ -157,7 +157,7 @@ def _start_bus(resolved: Resolved, children: Children, out_dir: Path, options: R
         server = children.start(
             "bus server",
             python_module(
-                "canrig.tools.busserver",
+                "canrig.tools.bus.server",
                 "--relay",
                 options.relay,
                 *_fifo_args(resolved),
@@ -284,7 +284,7 @@ def _run(
                 idle = pump_and_checkpoint
         elif run_p.rig == "process":
             rig_metrics_file = _start_rig_process(resolved, children, spec, out_dir, options)
-        else:  # a rig canrig did not start: its counters are what the bus shows (tools/busview.py)
+        else:  # a rig canrig did not start: its counters are what the bus shows (tools/bus/view.py)
             view = BusView(recorder, run_p.period_s)
         common: dict[str, Any] = dict(
             rate_hz=run_p.rate_hz,

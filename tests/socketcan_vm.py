@@ -1,4 +1,4 @@
-"""``python -m canrig.tools.socketcan_vm`` (``make test-socketcan``): the SocketCAN tests in a VM.
+"""``python tests/socketcan_vm.py`` (``make test-socketcan``): the SocketCAN tests in a VM.
 
 A machine whose kernel has no AF_CAN (containers, Firecracker guests, CI runners) cannot open
 ``vcan0``, so every test marked ``socketcan`` skips there. This tool boots a real Linux kernel
@@ -155,7 +155,7 @@ def guest_script(out: Path, pytest_args: list[str], command: str | None, timeout
     else:
         run = command
     return f"""#!/bin/bash
-# written by canrig.tools.socketcan_vm; runs inside the VM
+# written by tests/socketcan_vm.py; runs inside the VM
 set -u
 modprobe vcan || {{ echo "canrig-vm: modprobe vcan failed"; exit 3; }}
 for b in {buses}; do
@@ -250,7 +250,7 @@ def boot_and_test(kernel: Path, out: Path, args: argparse.Namespace, times: dict
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m canrig.tools.socketcan_vm",
+        prog="python tests/socketcan_vm.py",
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
         epilog="Arguments after -- go to pytest inside the VM, e.g. -- -k lockstep -x.",
     )

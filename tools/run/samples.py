@@ -6,8 +6,8 @@ chunk goes to a binary spill file beside the run folder's ``samples.csv`` (``.sa
 of little-endian float64, row-major, each row packed by one :class:`struct.Struct` call as it
 arrives) and is dropped. Everything made from the samples afterwards
 reads the spill file back in chunks: ``samples.csv`` (same text as before: ``%.10g`` per value),
-the metrics (:func:`canrig.tools.metrics.joint_metrics_chunked`) and ``plot.png``
-(:func:`canrig.tools.plots.plot_run`, min/max-decimated when the run is long). So a run's peak
+the metrics (:func:`canrig.tools.run.metrics.joint_metrics_chunked`) and ``plot.png``
+(:func:`canrig.tools.run.plots.plot_run`, min/max-decimated when the run is long). So a run's peak
 memory does not grow with its duration. The spill file (``.samples.f64`` in the run folder) is
 removed when the stream is garbage-collected or the process exits, so ``LoopResult.rows`` stays
 readable (``np.asarray(result.rows)``, iteration) as long as somebody holds the result.

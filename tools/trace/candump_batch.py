@@ -1,6 +1,6 @@
 """candump lines of a whole batch of plain frames at once, with numpy: the trace writer's fast path.
 
-The trace writer process (:mod:`canrig.tools.trace_writer`) receives each batch as the bytes
+The trace writer process (:mod:`canrig.tools.trace.writer`) receives each batch as the bytes
 ``trace_digest`` is made of (per frame 4 big-endian id bytes, the DLC, the data) and a byte per
 frame for direction and data length. Rebuilding a frame object per frame and formatting it in
 Python costs some 2 us a frame; here a batch of plain frames (standard ids, classic data frames)
