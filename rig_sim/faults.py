@@ -37,15 +37,24 @@ class DriveFaults:
     frames: Any
     error_register: dict[int, int]
     error_history: dict[int, list[int]]
-    periods: int
-    period_s: float
-    last_counter: int
     nmt_state: NmtState
     _emcy: list[can.Message]
     _reported_status: dict[int, int | None]
 
     @property
     def t(self) -> float:  # pragma: no cover - RigNode defines it
+        raise NotImplementedError
+
+    @property
+    def periods(self) -> int:  # pragma: no cover - RigNode defines it
+        raise NotImplementedError
+
+    @property
+    def period_s(self) -> float:  # pragma: no cover - RigNode defines it
+        raise NotImplementedError
+
+    @property
+    def last_counter(self) -> int:  # pragma: no cover - RigNode defines it
         raise NotImplementedError
 
     def _status_frames(self, node: int) -> list[can.Message]:  # pragma: no cover - RigNode defines it

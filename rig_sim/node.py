@@ -1,4 +1,8 @@
-"""The rig node: SYNC -> physics step -> latch command -> sample encoders -> PDOs out.
+"""The rig node: the drives' CANopen stack (NMT, SDO, PDOs, SYNC, watchdogs) over the physics world.
+
+One SYNC: physics step -> latch command -> sample encoders -> PDOs out. The physics (plant state,
+integration, encoders) is the :class:`~canrig.rig_sim.world.PlantWorld` the node owns; what the
+drives' objects read is the :class:`~canrig.rig_sim.state.RigState` it keeps current.
 
 Follows the timing contract (:ref:`timing-one-tick`) exactly. For SYNC k:
 
@@ -23,8 +27,6 @@ The node never reads a clock: time is the SYNC count times the period; the wall-
 
 from __future__ import annotations
 
-import dataclasses
-import random
 from collections import Counter
 from collections.abc import Callable
 from typing import Any
@@ -38,13 +40,13 @@ from canrig.rig_sim.config import RigSetup
 from canrig.rig_sim.drive import Drive
 from canrig.rig_sim.faults import FAULT_CODES, DriveFaults
 from canrig.rig_sim.frames import NMT_COMMAND, NMT_NODE_ID, SYNC_COUNTER, RigFrames
-from canrig.rig_sim.integrate import integrate
 from canrig.rig_sim.objects import BusTiming, power_on, read_timing
 from canrig.rig_sim.od import COUNTER_OBJECT, RIG_WIDE, DriveDictionary
 from canrig.rig_sim.pdo import CONTROLWORD, TARGET_TORQUE, Layout, read_layouts
 from canrig.rig_sim.pdosource import TxPdo, live_objects, tx_pdo
-from canrig.rig_sim.plants import default_substeps, make_plant
+from canrig.rig_sim.state import RigState
 from canrig.rig_sim.watchdog import DriveWatchdog
+from canrig.rig_sim.world import PlantWorld
 from canrig.runtime.faults import Fault
 
 __all__ = ["FAULT_CODES", "RigNode"]  # FAULT_CODES: from canrig.rig_sim.faults
@@ -52,14 +54,6 @@ __all__ = ["FAULT_CODES", "RigNode"]  # FAULT_CODES: from canrig.rig_sim.faults
 
 #: Objects the rig's timing and limits derive from (re-read when written).
 _TIMING = frozenset({0x1006, 0x1016, 0x1017, 0x2F10, 0x2F11, 0x6072, 0x6076})
-
-
-def _perturbed(params: Any, fields: tuple[str, ...], spread: float, rng: random.Random) -> Any:
-    """*params* with each named field scaled by 1 + spread * U(-1, 1) (seeded)."""
-    if spread == 0.0:
-        return params
-    changes = {f: getattr(params, f) * (1.0 + spread * rng.uniform(-1.0, 1.0)) for f in fields}
-    return dataclasses.replace(params, **changes)
 
 
 class RigNode(DriveFaults):
@@ -71,28 +65,27 @@ class RigNode(DriveFaults):
 
     def __init__(self, setup: RigSetup, locked_period_us: int | None = None) -> None:
         self.setup = setup
-        self.rng = random.Random(setup.seed)
-        params = _perturbed(
-            setup.plant_params, getattr(setup.plant_params, "UNCERTAIN", ()), setup.rig.param_spread, self.rng
+        #: The physics: plant state, integration to each SYNC time, the encoders.
+        self.world = world = PlantWorld(setup)
+        plant = world.plant
+        self.frames = RigFrames(plant.node_ids)
+        drives = {n: Drive(n, peak) for n, peak in zip(plant.node_ids, plant.peak_torque_nm)}
+        #: What the drives' objects read (the PDO sources and live objects).
+        self.state = state = RigState(
+            drives, world.counts, {n: len(encs) for n, encs in zip(plant.node_ids, plant.encoders)}
         )
-        self.plant = make_plant(setup.plant, params)
-        self.frames = RigFrames(self.plant.node_ids)
-        self.drives = {n: Drive(n, peak) for n, peak in zip(self.plant.node_ids, self.plant.peak_torque_nm)}
+        # the state's containers, by their usual names (updated in place, never rebound)
+        self.drives = drives
+        self.counts = state.counts
+        self.error_history = state.error_history
+        self.error_register = state.error_register
+        self.nm_per_permille = state.nm_per_permille
         self.watchdogs = {
             n: DriveWatchdog(setup.rig.command_timeout_syncs, setup.rig.heartbeat_timeout_syncs) for n in self.drives
         }
         #: Every fault: ``time_s`` (rig time), ``node``, ``code``, ``reason``, ``periods_to_zero_torque``.
         self.faults: list[Fault] = []
-        self._auto_substeps = setup.rig.substeps == 0 or setup.substeps_auto
-        #: A plant's own unrolled RK4 (identical arithmetic, faster), if it has one; ``None``: the
-        #: generic :func:`~canrig.rig_sim.integrate.integrate` on ``plant.rhs``.
-        self.advance = getattr(self.plant, "advance", None)
-        self._noise = setup.rig.encoder_noise_counts
         self.nmt_state = NmtState.pre_operational
-        self.x: list[float] = self.plant.initial_state()
-        #: Periods elapsed since the first SYNC.
-        self.periods = 0
-        self.last_counter = 0
         self.syncs = 0
         self._pending: dict[int, float] = {}
         self._emcy: list[can.Message] = []
@@ -101,23 +94,58 @@ class RigNode(DriveFaults):
         self.rejected: Counter[str] = Counter()
         #: Frames on the bus not addressed to the rig (other nodes' traffic).
         self.ignored = 0
-        self.physics_steps = 0
         self.late_commands = 0
         self.missing_commands = 0
         self.duplicate_syncs = 0
-        #: Per node: error history (newest first, 0x1003), error register (0x1001), last samples.
-        self.error_history: dict[int, list[int]] = {n: [] for n in self.drives}
-        self.error_register: dict[int, int] = {n: 0 for n in self.drives}
-        self.counts: dict[int, list[int]] = {n: [0, 0] for n in self.drives}
         self._guard_toggle: dict[int, int] = {n: 0 for n in self.drives}
         self._sdo_out: list[can.Message] = []
-        self.od = {
-            n: DriveDictionary(n, self._is_operational, self._written_by(n), locked_period_us) for n in self.drives
-        }
+        self.od = state.od
+        for n in self.drives:
+            self.od[n] = DriveDictionary(n, self._is_operational, self._written_by(n), locked_period_us)
         for n, od in self.od.items():
-            od.live.update(live_objects(self, n))
-            power_on(od, setup, self.plant.feedback_role)
+            od.live.update(live_objects(state, n))
+            power_on(od, setup, plant.feedback_role)
         self._configure()
+
+    # -- the world, by the names the node has always had ---------------------------------------
+    @property
+    def plant(self) -> Any:
+        """The plant the drives act on (the world's)."""
+        return self.world.plant
+
+    @property
+    def x(self) -> list[float]:
+        """The plant's state (the world's)."""
+        return self.world.x
+
+    @x.setter
+    def x(self, value: list[float]) -> None:
+        self.world.x = value
+
+    @property
+    def periods(self) -> int:
+        """Periods elapsed since the first SYNC."""
+        return self.world.periods
+
+    @property
+    def physics_steps(self) -> int:
+        """RK4 sub-steps taken so far."""
+        return self.world.physics_steps
+
+    @property
+    def substeps(self) -> int:
+        """RK4 sub-steps per SYNC period."""
+        return self.world.substeps
+
+    @property
+    def period_s(self) -> float:
+        """The cycle period the bus configured (s)."""
+        return self.world.period_s
+
+    @property
+    def last_counter(self) -> int:
+        """Counter of the last SYNC received (the state's)."""
+        return self.state.last_counter
 
     # -- configuration from the object dictionaries ----------------------------------------
     def _is_operational(self) -> bool:
@@ -130,13 +158,10 @@ class RigNode(DriveFaults):
 
     def _configure_timing(self) -> None:
         self.timing: BusTiming = read_timing(self.od, self.setup.rig.sync_timeout_periods)
-        self.period_s = self.timing.period_s
-        self.substeps = self.setup.rig.substeps
-        if self._auto_substeps:
-            self.substeps = default_substeps(self.setup.plant, self.period_s)
+        self.world.set_period(self.timing.period_s)
         for n, wd in self.watchdogs.items():
             wd.heartbeat_timeout = self.timing.consumer_syncs(n) if self.timing.lockstep else 0
-        self.nm_per_permille = {n: int(od.get(0x6076)) / 1e6 for n, od in self.od.items()}
+        self.nm_per_permille.update({n: int(od.get(0x6076)) / 1e6 for n, od in self.od.items()})
         for n, drive in self.drives.items():
             peak = self.plant.peak_torque_nm[self.plant.node_ids.index(n)]
             drive.peak_torque_nm = min(peak, int(self.od[n].get(0x6072)) * self.nm_per_permille[n])
@@ -150,9 +175,9 @@ class RigNode(DriveFaults):
                 if layout.kind == "rpdo":
                     rpdos.append((layout.codec, n, self._rpdo_entry(layout)))
                 elif layout.carries_statusword:
-                    self._status_tx.append(tx_pdo(self, layout))
+                    self._status_tx.append(tx_pdo(self.state, layout))
                 else:
-                    self._feedback_tx.append(tx_pdo(self, layout))
+                    self._feedback_tx.append(tx_pdo(self.state, layout))
         self.frames.set_rpdos(rpdos)
 
     def _rpdo_entry(self, layout: Layout) -> tuple[int | None, int | None, int | None]:
@@ -181,7 +206,7 @@ class RigNode(DriveFaults):
     @property
     def t(self) -> float:
         """Rig time (s): SYNC periods elapsed times the period."""
-        return self.periods * self.period_s
+        return self.world.t
 
     # -- entry points -----------------------------------------------------------------------
     def boot(self) -> list[can.Message]:
@@ -229,25 +254,21 @@ class RigNode(DriveFaults):
 
     # -- handlers ---------------------------------------------------------------------------
     def _on_sync(self, counter: int) -> list[can.Message]:
+        state = self.state
         if counter == -1:  # a SYNC without counter (CiA 301, 0x1019 = 0): the next one
-            counter = self.last_counter % SYNC_COUNTER_MAX + 1
+            counter = state.last_counter % SYNC_COUNTER_MAX + 1
         if not 1 <= counter <= SYNC_COUNTER_MAX:
             self.rejected["range"] += 1
             return []
         if self.syncs:
-            elapsed = counter_delta(self.last_counter, counter)
+            elapsed = counter_delta(state.last_counter, counter)
             if elapsed == 0:
                 self.duplicate_syncs += 1
                 return []
             drives = self.drives  # in plant.node_ids order (built so; a reset replaces values only)
-            u = [d.torque_nm for d in drives.values()]
-            if self.advance is not None:
-                self.x = self.advance(self.x, u, elapsed * self.period_s, elapsed * self.substeps)
-            else:
-                self.x = integrate(self.plant.rhs, self.t, self.x, u, elapsed * self.period_s, elapsed * self.substeps)
-            self.physics_steps += elapsed * self.substeps
-            self.periods += elapsed
-            pending, watchdogs, periods = self._pending, self.watchdogs, self.periods
+            world = self.world
+            world.step([d.torque_nm for d in drives.values()], elapsed)
+            pending, watchdogs, periods = self._pending, self.watchdogs, world.periods
             for n, drive in drives.items():
                 torque = pending.pop(n, None)
                 if torque is not None:
@@ -259,7 +280,7 @@ class RigNode(DriveFaults):
                 if reason:
                     self._fault(n, reason, periods - wd.last_valid_period)
         self.syncs += 1
-        self.last_counter = counter
+        state.last_counter = counter
         if self.nmt_state is not NmtState.operational:
             self._emcy.clear()
             return []
@@ -273,7 +294,7 @@ class RigNode(DriveFaults):
         if cw_at is not None:
             out = self._on_controlword(node, int(values[cw_at]))
         if torque_at is not None:
-            if counter_at is not None and int(values[counter_at]) != self.last_counter:
+            if counter_at is not None and int(values[counter_at]) != self.state.last_counter:
                 # answers an older SYNC: it arrived after the next SYNC went out
                 self.late_commands += 1
             else:
@@ -300,11 +321,7 @@ class RigNode(DriveFaults):
         return out
 
     def _feedback(self, counter: int, k: int) -> list[can.Message]:
-        angles = self.plant.sensor_angles(self.x)
-        noise, rng = self._noise, self.rng
-        for n, node_angles, encs in zip(self.plant.node_ids, angles, self.plant.encoders):
-            self.counts[n] = [enc.counts(a, noise, rng) for enc, a in zip(encs, node_angles)]
-        counts = self.counts
+        counts = self.world.sample()
         return [pdo.frame(counts[pdo.node], counter) for pdo in self._feedback_tx if pdo.every and k % pdo.every == 0]
 
     def _on_controlword(self, node: int, controlword: int) -> list[can.Message]:

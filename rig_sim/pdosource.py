@@ -1,4 +1,5 @@
-"""Where the values of the drive's objects come from: the drive's state, the encoders, the SYNC.
+"""Where the values of the drive's objects come from: the drive's state, the encoders, the SYNC
+(all read from the :class:`~canrig.rig_sim.state.RigState` the node owns).
 
 The same sources serve two readers: a TPDO (:class:`TxPdo`, built once per mapping, one small
 function per mapped object so a frame costs a tuple and one compiled encode) and an SDO upload of
@@ -10,14 +11,12 @@ rated torque the master wrote.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import can
 
 from canrig.rig_sim.pdo import Layout
-
-if TYPE_CHECKING:
-    from canrig.rig_sim.node import RigNode
+from canrig.rig_sim.state import RigState
 
 __all__ = ["TxPdo", "live_objects", "tx_pdo"]
 
@@ -32,7 +31,7 @@ def _permille(torque_nm: float, nm_per_permille: float) -> int:
     return max(-_INT16 - 1, min(_INT16, raw))
 
 
-def _sources(rig: RigNode, n: int) -> dict[tuple[int, int], Source]:
+def _sources(rig: RigState, n: int) -> dict[tuple[int, int], Source]:
     drives = rig.drives
     return {
         (0x6064, 0): lambda c, k: (c if c is not None else rig.counts[n])[0],
@@ -49,7 +48,7 @@ def _sources(rig: RigNode, n: int) -> dict[tuple[int, int], Source]:
     }
 
 
-def _stored(rig: RigNode, n: int, index: int) -> bytes:
+def _stored(rig: RigState, n: int, index: int) -> bytes:
     return bytes(rig.od[n].local.get_data(index, 0))
 
 
@@ -57,7 +56,7 @@ def _second(counts: list[int]) -> int:
     return counts[1] if len(counts) > 1 else 0
 
 
-def live_objects(rig: RigNode, n: int) -> dict[tuple[int, int], Callable[[], int]]:
+def live_objects(rig: RigState, n: int) -> dict[tuple[int, int], Callable[[], int]]:
     """Read callbacks of node *n*'s live objects, for its object dictionary."""
 
     def now(src: Source) -> Callable[[], int]:
@@ -108,11 +107,11 @@ class TxPdo:
 _DIRECT = {(0x6064, 0): "c[0]", (0x2F04, 0): "c[0]", (0x2F01, 0): "k"}
 
 
-def tx_pdo(rig: RigNode, layout: Layout) -> TxPdo:
+def tx_pdo(rig: RigState, layout: Layout) -> TxPdo:
     """A :class:`TxPdo` for *layout*; an object without a live source sends its stored value."""
     table = _sources(rig, layout.node)
     od = rig.od[layout.node]
-    two = len(rig.plant.encoders[rig.plant.node_ids.index(layout.node)]) > 1
+    two = rig.encoders[layout.node] > 1
     feedback = not layout.carries_statusword  # always given this SYNC's counts
     picked = []
     direct: list[str | None] = []

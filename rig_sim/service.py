@@ -100,15 +100,15 @@ class RigService:
         stop = should_stop.is_set if isinstance(should_stop, threading.Event) else should_stop
         node = self.node
         physics_done = [0.0]
-        if hops is not None and node.advance is not None:
-            advance, perf = node.advance, time.perf_counter
+        if hops is not None and node.world.advance is not None:
+            advance, perf = node.world.advance, time.perf_counter
 
             def timed_advance(*args: Any) -> list[float]:
                 x: list[float] = advance(*args)
                 physics_done[0] = perf()
                 return x
 
-            node.advance = timed_advance
+            node.world.advance = timed_advance
         recv, handle = self.bus.recv, node.handle
         poll = 0.05 if poll_s is None else poll_s
         clock = time.monotonic

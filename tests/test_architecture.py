@@ -62,6 +62,9 @@ def test_no_wall_clock_in_pure_modules():
         "rig_sim/plants",
         "rig_sim/integrate.py",
         "rig_sim/node.py",
+        "rig_sim/world.py",
+        "rig_sim/state.py",
+        "rig_sim/pdosource.py",
         "rig_sim/drive.py",
         "rig_sim/encoders.py",
     ]

@@ -778,7 +778,7 @@ def test_node_generic_integrator_is_the_plants_own():
     from canrig.dbc.e2e import sync_counter
 
     fast, generic = _enabled_node(), _enabled_node()
-    generic.advance = None
+    generic.world.advance = None
     tx = _tx()
     for k in (0, 1, 2, 3, 5, 6):  # tick 4 skipped: two periods in one step
         for node in (fast, generic):

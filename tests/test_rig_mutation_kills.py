@@ -19,7 +19,7 @@ import random
 import can
 import pytest
 
-import canrig.rig_sim.node as rig_node
+import canrig.rig_sim.world as rig_world
 from canrig.dbc.canopen import NMT, Controlword, NmtState, PowerState
 from canrig.dbc.codec import get_codec
 from canrig.dbc.drive_od import ABORT
@@ -139,9 +139,9 @@ def _step_three_newton_metres(node: RigNode) -> None:
 
 def test_node_integrates_a_plant_without_its_own_rk4_with_the_generic_one(monkeypatch):
     fast = _enabled(RigNode(_setup()))
-    monkeypatch.setattr(rig_node, "make_plant", lambda name, params: _WithoutRk4(make_plant(name, params)))
+    monkeypatch.setattr(rig_world, "make_plant", lambda name, params: _WithoutRk4(make_plant(name, params)))
     generic = _enabled(RigNode(_setup()))
-    assert generic.advance is None and fast.advance is not None
+    assert generic.world.advance is None and fast.world.advance is not None
     for node in (fast, generic):
         _step_three_newton_metres(node)
     assert generic.x == pytest.approx(fast.x, rel=1e-12, abs=1e-15) and generic.x[3] > 0.0
@@ -151,7 +151,7 @@ def test_node_steps_a_plant_with_its_own_rk4_not_the_generic_one(monkeypatch):
     def generic(*args):
         raise AssertionError("the generic integrator was used")
 
-    monkeypatch.setattr(rig_node, "integrate", generic)
+    monkeypatch.setattr(rig_world, "integrate", generic)
     node = _enabled(RigNode(_setup()))
     _step_three_newton_metres(node)
     # from rest with 0 Nm the state stays exactly 0; then one period of 3 Nm in 10 sub-steps

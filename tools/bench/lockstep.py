@@ -97,7 +97,7 @@ def _lockstep_run(
             app = build_app(r.controller)
             node = RigNode(r.rig)
             if generic_physics:
-                node.advance, node.substeps = None, 10
+                node.world.advance, node.world.substeps = None, 10
             rig = RigService(rig_bus, node)
             rig.start()
             marks: dict[int, tuple[float, float]] = {}
