@@ -9,6 +9,7 @@ family                                               raised when                
 ===================================================  ================================================  ====
 :class:`~canrig.runtime.configfile.ConfigError`      a configuration file or value is invalid          2
 :class:`~canrig.dbc.errors.ContractError`            the DBC (or EDS) is missing or malformed          2
+:class:`PluginError`                                 a plug-in spec names no usable class              2
 :class:`~canrig.dbc.errors.FrameError`               a received frame violates the contract (counted)  1
 ``canrig.firmware_py.errors.*``                      the controller's run-time errors (watchdog,       1
                                                      drive fault; a refused start exits 2)
@@ -23,7 +24,7 @@ is the status it exits with.
 
 from __future__ import annotations
 
-__all__ = ["CanrigError"]
+__all__ = ["CanrigError", "PluginError"]
 
 
 class CanrigError(Exception):
@@ -34,3 +35,11 @@ class CanrigError(Exception):
     """
 
     exit_code: int = 1
+
+
+class PluginError(CanrigError, ValueError):
+    """A plug-in spec (``FILE.py:CLASS``, ``module:CLASS`` or an entry-point name) names no usable
+    class: no such file, module, name or class, its import failed, or it lacks a protocol member
+    (:mod:`canrig.runtime.plugins`). The input was bad and nothing ran: exit status 2."""
+
+    exit_code = 2
