@@ -21,6 +21,7 @@ from canrig.dbc.errors import ContractError
 __all__ = [
     "CONTROLLER_NODE_ID",
     "DRIVE_NODE_IDS",
+    "FEEDBACK_LAYOUTS",
     "NMT",
     "Controlword",
     "EmcyCode",
@@ -35,6 +36,10 @@ __all__ = [
 CONTROLLER_NODE_ID = 0x7F
 #: Drive node ids the DBC defines.
 DRIVE_NODE_IDS = (1, 2)
+#: The DBC bus layout (the plant names of its ``CanrigPlants`` attribute) a plant's feedback role
+#: uses: a plant whose drives report ``ENCODERS_n`` (motor and load encoder) has the SEA's frames,
+#: nodes and PDO mappings; one whose drives report ``JOINT_POSITION_n`` has the arm's.
+FEEDBACK_LAYOUTS = {"encoders": "sea", "joint_position": "arm2"}
 
 
 class NMT(enum.IntEnum):

@@ -18,7 +18,7 @@ from can import cli as can_cli
 
 from canrig.rig_sim.config import rig_setup_from_doc
 from canrig.rig_sim.node import RigNode
-from canrig.rig_sim.plants import PLANTS
+from canrig.rig_sim.plants import plant_names
 from canrig.rig_sim.service import RIG_HOPS, BusLost, RigService
 from canrig.runtime.configfile import read_toml
 from canrig.runtime.errors import CanrigError
@@ -39,7 +39,11 @@ def build_parser(prog: str = "python -m canrig.rig_sim", add_help: bool = True) 
         "DIR/rig-metrics.json.",
     )
     p.add_argument(
-        "--plant", choices=sorted(PLANTS), help="plant to simulate (default: run.plant of --config, else sea)"
+        "--plant",
+        metavar="SPEC",
+        help="plant to simulate: a registered name (" + ", ".join(plant_names()) + "; entry-point group "
+        "canrig.plants), FILE.py:CLASS or module:CLASS (a plug-in: docs/design.md, 'Plant plug-ins'; its "
+        "parameters are the table [rig.plant]). Default: run.plant of --config, else sea",
     )
     p.add_argument(
         "--config", type=Path, metavar="FILE", help="configuration file (reads [run] rate/seed/plant and [rig*])"
@@ -82,6 +86,8 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
             if value is not None:
                 run[key] = value
         setup = rig_setup_from_doc(doc, file=args.config, source=source)
+        locked = None if args.rate is None else round(1e6 / args.rate)
+        node = RigNode(setup, locked_period_us=locked)  # a plug-in plant that breaks the protocol fails here
     except CanrigError as exc:  # a bad configuration or DBC: one line, nothing started
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return exc.exit_code
@@ -105,8 +111,7 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
     injector = None
     if setup.faults:
         injector = bus = FaultyBus(bus, list(setup.faults), seed=2 * setup.seed + 1, period_s=setup.period_s)
-    locked = None if args.rate is None else round(1e6 / args.rate)
-    service = RigService(bus, RigNode(setup, locked_period_us=locked))
+    service = RigService(bus, node)
     status = 0
     try:
         service.start()

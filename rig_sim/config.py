@@ -1,4 +1,5 @@
-"""The rig's configuration: table ``[rig]`` and the plant's table ``[rig.<plant>]``.
+"""The rig's configuration: table ``[rig]`` and the plant's table (``[rig.plant]``, or
+``[rig.<name>]`` for a plant registered by name: ``[rig.sea]``, ``[rig.arm2]``).
 
 The rig also reads ``run.plant``, ``run.rate_hz`` (the power-on value of the cycle period 0x1006;
 the master configures the one it integrates over the bus) and ``run.seed`` (its RNG); every other
@@ -15,8 +16,9 @@ from typing import Any
 
 from canrig.dbc.drive_od import variable
 from canrig.dbc.schedule import every_syncs
-from canrig.rig_sim.plants import PLANTS, default_substeps, params_class
+from canrig.rig_sim.plants import default_substeps, param_tables, params_class, plant_names
 from canrig.runtime.configfile import ConfigError, bind, locate, require, to_table
+from canrig.runtime.errors import PluginError
 from canrig.runtime.faultbus import FaultSpec, parse_fault
 
 __all__ = ["RigParams", "RigSetup", "rig_setup_from_doc"]
@@ -97,7 +99,8 @@ class RigSetup:
     def to_doc(self) -> dict[str, Any]:
         """The rig's part of an effective configuration document."""
         table = to_table(self.rig)
-        table[self.plant] = to_table(self.plant_params)
+        if self.plant_params is not None:
+            table[param_tables(self.plant)[-1]] = to_table(self.plant_params)
         return {"rig": table}
 
 
@@ -130,6 +133,45 @@ def _check_objects(rig: RigParams, rate_hz: float, file: str | Path | None, sour
             )
 
 
+def _plant_table(
+    table: dict[str, Any], plant: str, pcls: type[Any] | None, file: str | Path | None, source: str | None
+) -> tuple[str, dict[str, Any]]:
+    """Take the plant's parameter table out of *table* (``[rig]``): ``[rig.plant]``, or
+    ``[rig.<name>]`` for a registered plant; the tables of other registered plants are ignored
+    (one file may hold every plant's parameters).
+
+    :returns: the table's key under ``rig`` and its contents.
+    :raises ConfigError: for a non-table, both names at once, or a table for a plant without parameters.
+    """
+    mine = param_tables(plant)
+    others = [name for name in list(table) if name not in mine and name in plant_names()]
+    for name in others:
+        table.pop(name)
+    given = [name for name in mine if name in table]
+    for name in given:
+        if not isinstance(table[name], dict):
+            raise ConfigError(
+                f"rig.{name} must be a table", file=file, line=locate(source, "rig", name), key=f"rig.{name}"
+            )
+    if len(given) > 1:
+        raise ConfigError(
+            f"rig.plant and rig.{plant} both given: the parameters of plant {plant!r} go in one of them",
+            file=file,
+            line=locate(source, f"rig.{given[1]}"),
+            key=f"rig.{given[1]}",
+        )
+    key = given[0] if given else mine[-1]
+    sub = table.pop(key, {}) if given else {}
+    if pcls is None and sub:
+        raise ConfigError(
+            f"rig.{key}: plant {plant!r} takes no parameters (its Params is None)",
+            file=file,
+            line=locate(source, f"rig.{key}"),
+            key=f"rig.{key}",
+        )
+    return key, sub
+
+
 def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, source: str | None = None) -> RigSetup:
     """Build the rig's setup from a configuration document (parsed TOML).
 
@@ -137,13 +179,19 @@ def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, s
     """
     run = doc.get("run", {})
     plant = run.get("plant", "sea")
-    if plant not in PLANTS:
+    if not isinstance(plant, str) or not plant:
         raise ConfigError(
-            f"run.plant = {plant!r}: must be one of {', '.join(sorted(PLANTS))}",
+            f"run.plant = {plant!r}: must be a plant name ({', '.join(plant_names())}), FILE.py:CLASS or module:CLASS",
             file=file,
             line=locate(source, "run", "plant"),
             key="run.plant",
         )
+    try:
+        pcls = params_class(plant)
+    except PluginError as exc:
+        raise ConfigError(
+            f"run.plant: {exc}", file=file, line=locate(source, "run", "plant"), key="run.plant"
+        ) from None
     rate = run.get("rate_hz", 1000.0)
     if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
         raise ConfigError(
@@ -161,20 +209,15 @@ def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, s
             key="run.seed",
         )
     table = dict(doc.get("rig", {}))
-    plant_tables = {name: table.pop(name) for name in list(table) if name in PLANTS}
-    for name, sub in plant_tables.items():
-        if not isinstance(sub, dict):
-            raise ConfigError(
-                f"rig.{name} must be a table", file=file, line=locate(source, "rig", name), key=f"rig.{name}"
-            )
+    plant_key, plant_table = _plant_table(table, plant, pcls, file, source)
     rig = bind(RigParams, table, name="rig", file=file, source=source)
     auto = rig.substeps == 0
     if auto:
         rig = dataclasses.replace(rig, substeps=default_substeps(plant, 1.0 / float(rate)))
     _check_objects(rig, float(rate), file, source)
-    plant_params: Any = bind(
-        params_class(plant), plant_tables.get(plant, {}), name=f"rig.{plant}", file=file, source=source
-    )
+    plant_params: Any = None
+    if pcls is not None:
+        plant_params = bind(pcls, plant_table, name=f"rig.{plant_key}", file=file, source=source)
     mode = run.get("mode", "lockstep")
     faults = []
     for spec in run.get("faults", ()):

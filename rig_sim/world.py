@@ -25,7 +25,7 @@ __all__ = ["PlantWorld"]
 
 def _perturbed(params: Any, fields: tuple[str, ...], spread: float, rng: random.Random) -> Any:
     """*params* with each named field scaled by 1 + spread * U(-1, 1) (seeded)."""
-    if spread == 0.0:
+    if spread == 0.0 or params is None:
         return params
     changes = {f: getattr(params, f) * (1.0 + spread * rng.uniform(-1.0, 1.0)) for f in fields}
     return dataclasses.replace(params, **changes)
@@ -47,7 +47,7 @@ class PlantWorld:
         )
         self.plant = make_plant(setup.plant, params)
         #: A plant's own unrolled RK4 (identical arithmetic, faster), if it has one; ``None``: the
-        #: generic :func:`~canrig.rig_sim.integrate.integrate` on ``plant.rhs``.
+        #: generic :func:`~canrig.rig_sim.integrate.integrate` on ``plant.derivatives``.
         self.advance = getattr(self.plant, "advance", None)
         self._auto_substeps = setup.rig.substeps == 0 or setup.substeps_auto
         self._noise = setup.rig.encoder_noise_counts
@@ -86,7 +86,7 @@ class PlantWorld:
             self.x = self.advance(self.x, torques_nm, elapsed * self.period_s, elapsed * self.substeps)
         else:
             self.x = integrate(
-                self.plant.rhs, self.t, self.x, torques_nm, elapsed * self.period_s, elapsed * self.substeps
+                self.plant.derivatives, self.t, self.x, torques_nm, elapsed * self.period_s, elapsed * self.substeps
             )
         self.physics_steps += elapsed * self.substeps
         self.periods += elapsed

@@ -97,9 +97,9 @@ def test_matrices_are_those_of_the_docstring():
 def test_rhs_solves_eq_1():
     for x, u in STATES:
         # 2x2 solve, cond(M) < 30 here: agreement to a few hundred ulp at most
-        assert PLANT.rhs(0.0, x, u) == pytest.approx(list(f_ref(x, u)), rel=1e-13, abs=1e-13)
+        assert PLANT.derivatives(0.0, x, u) == pytest.approx(list(f_ref(x, u)), rel=1e-13, abs=1e-13)
     # time-invariant: t is ignored
-    assert PLANT.rhs(7.0, *STATES[0]) == PLANT.rhs(0.0, *STATES[0])
+    assert PLANT.derivatives(7.0, *STATES[0]) == PLANT.derivatives(0.0, *STATES[0])
 
 
 @pytest.mark.parametrize(

@@ -61,14 +61,14 @@ def test_energy_conserved_without_friction_and_torque(x0):
     x, e0 = list(x0), plant.energy(x0)
     drift = 0.0
     for k in range(2000):  # 2 s at 1 kHz, 10 RK4 sub-steps: the rig's default
-        x = integrate(plant.rhs, k * 1e-3, x, [0.0, 0.0], 1e-3, 10)
+        x = integrate(plant.derivatives, k * 1e-3, x, [0.0, 0.0], 1e-3, 10)
         drift = max(drift, abs(plant.energy(x) - e0))
     assert drift < 1e-7 * max(1.0, abs(e0))
 
 
 def test_friction_dissipates():
     x0 = [0.3, -0.5, 1.0, -2.0]
-    x = integrate(PLANT.rhs, 0.0, x0, [0.0, 0.0], 1.0, 1000)
+    x = integrate(PLANT.derivatives, 0.0, x0, [0.0, 0.0], 1.0, 1000)
     assert PLANT.energy(x) < PLANT.energy(x0)
 
 
@@ -76,7 +76,7 @@ def test_friction_dissipates():
 @given(q1=angle, q2=angle, v1=speed, v2=speed, t1=st.floats(-100, 100), t2=st.floats(-20, 20))
 def test_controller_model_inverts_the_rig_physics(q1, q2, v1, v2, t1, t2):
     """The law's feed-forward with (q, q', q'') of the rig returns the torque that produced them."""
-    _, _, a1, a2 = PLANT.rhs(0.0, [q1, q2, v1, v2], [t1, t2])
+    _, _, a1, a2 = PLANT.derivatives(0.0, [q1, q2, v1, v2], [t1, t2])
     tau = MODEL.feedforward((q1, q2), (0.0, 0.0), (v1, v2), (a1, a2))
     assert tau == pytest.approx((t1, t2), abs=1e-9)
 

@@ -84,7 +84,7 @@ def test_sea_starts_at_rest_hanging():
     x0 = plant.initial_state()
     assert x0 == [0.0, 0.0, 0.0, 0.0]  # q = q' = theta = theta' = 0
     # an equilibrium: spring K (0 - 0) = 0, gravity G sin 0 = 0, friction b 0 + Fc tanh 0 = 0
-    assert plant.rhs(0.0, x0, [0.0]) == [0.0, 0.0, 0.0, 0.0]
+    assert plant.derivatives(0.0, x0, [0.0]) == [0.0, 0.0, 0.0, 0.0]
     assert plant.energy(x0) == 0.0
 
 

@@ -19,7 +19,7 @@ def test_energy_conserved_without_damping_and_friction():
     e0 = plant.energy(x)
     worst = 0.0
     for k in range(10_000):
-        x = integrate(plant.rhs, k * 1e-3, x, [0.0], 1e-3, 10)
+        x = integrate(plant.derivatives, k * 1e-3, x, [0.0], 1e-3, 10)
         worst = max(worst, abs(plant.energy(x) - e0) / e0)
     assert worst < 1e-6
 
@@ -29,7 +29,7 @@ def test_damping_dissipates_energy():
     x = [0.3, 0.0, 0.0, 0.0]
     e0 = plant.energy(x)
     for k in range(2000):
-        x = integrate(plant.rhs, k * 1e-3, x, [0.0], 1e-3, 10)
+        x = integrate(plant.derivatives, k * 1e-3, x, [0.0], 1e-3, 10)
     assert plant.energy(x) < 0.5 * e0
 
 
@@ -41,7 +41,7 @@ def test_static_equilibrium_holds():
     th = qd + p.gravity_nm * math.sin(qd) / p.stiffness_nm_per_rad
     x = [qd, 0.0, th, 0.0]
     u = [p.stiffness_nm_per_rad * (th - qd)]
-    rhs = plant.rhs(0.0, x, u)
+    rhs = plant.derivatives(0.0, x, u)
     assert rhs == pytest.approx([0.0, 0.0, 0.0, 0.0], abs=1e-12)
 
 
@@ -52,10 +52,10 @@ def test_link_frequency_matches_spec():
 def test_rk4_is_fourth_order():
     plant = SeaPlant(LOSSLESS)
     x0 = [0.2, 0.0, 0.0, 0.0]
-    ref = integrate(plant.rhs, 0.0, x0, [0.0], 0.5, 8000)
+    ref = integrate(plant.derivatives, 0.0, x0, [0.0], 0.5, 8000)
     errs = []
     for n in (100, 200):
-        x = integrate(plant.rhs, 0.0, x0, [0.0], 0.5, n)
+        x = integrate(plant.derivatives, 0.0, x0, [0.0], 0.5, n)
         errs.append(max(abs(a - b) for a, b in zip(x, ref)))
     assert errs[0] / errs[1] == pytest.approx(16, rel=0.1)  # halving h divides the error by 2**4
 
@@ -79,9 +79,9 @@ def test_bad_parameters_rejected(bad):
 def test_integrate_rejects_bad_steps():
     plant = SeaPlant()
     with pytest.raises(ValueError, match="substeps"):
-        integrate(plant.rhs, 0.0, [0.0] * 4, [0.0], 1e-3, 0)
+        integrate(plant.derivatives, 0.0, [0.0] * 4, [0.0], 1e-3, 0)
     with pytest.raises(ValueError, match="dt"):
-        integrate(plant.rhs, 0.0, [0.0] * 4, [0.0], 0.0, 1)
+        integrate(plant.derivatives, 0.0, [0.0] * 4, [0.0], 0.0, 1)
 
 
 @pytest.mark.parametrize(
@@ -91,4 +91,4 @@ def test_unrolled_advance_is_the_same_rk4(x, u):
     """SeaPlant.advance (the rig's hot path) computes exactly what integrate(rhs) computes."""
     plant = SeaPlant()
     for substeps in (1, 10, 30):
-        assert plant.advance(x, [u], 1e-3, substeps) == integrate(plant.rhs, 0.0, x, [u], 1e-3, substeps)
+        assert plant.advance(x, [u], 1e-3, substeps) == integrate(plant.derivatives, 0.0, x, [u], 1e-3, substeps)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 from canrig.rig_sim.encoders import AbsoluteEncoder
 from canrig.runtime.configfile import require
@@ -100,6 +100,8 @@ class Arm2Plant:
     """The two-link arm as an ODE, with its encoders. Pure: no I/O, no clock."""
 
     name = "arm2"
+    #: The parameters (table ``[rig.arm2]``).
+    Params = Arm2Params
     node_ids: tuple[int, ...] = (1, 2)
     feedback_role = "joint_position"
     #: Largest RK4 step by default (s): the arm is smooth; at 1 kHz 1 to 40 sub-steps give the
@@ -133,7 +135,7 @@ class Arm2Plant:
         s12 = self._g2 * math.sin(q1 + q2)
         return self._g1 * math.sin(q1) + s12, s12
 
-    def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         """State derivative ``[q1', q2', q1'', q2'']`` for torques ``u`` (Nm)."""
         q1, q2, v1, v2 = x[0], x[1], x[2], x[3]
         m11, m12, m22 = self.mass_matrix(q2)
@@ -159,7 +161,7 @@ class Arm2Plant:
 
     def advance(self, x: Sequence[float], u: Sequence[float], dt: float, substeps: int) -> list[float]:
         """RK4 over *dt* in *substeps* steps with *u* held: the same arithmetic as
-        :func:`canrig.rig_sim.integrate.integrate` on :meth:`rhs`, on scalars (several times faster)."""
+        :func:`canrig.rig_sim.integrate.integrate` on :meth:`derivatives`, on scalars (several times faster)."""
         a, b, c, g1, g2, f1, f2 = self._a, self._b, self._c, self._g1, self._g2, self._f1, self._f2
         sin, cos = math.sin, math.cos
         u1, u2 = u[0], u[1]
@@ -192,3 +194,9 @@ class Arm2Plant:
                 v2 + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
             )
         return [q1, q2, v1, v2]
+
+
+if TYPE_CHECKING:  # mypy checks the class against the plant protocol
+    from canrig.rig_sim.plants.protocol import Plant
+
+    _PLANT: type[Plant] = Arm2Plant

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 from canrig.rig_sim.encoders import AbsoluteEncoder, IncrementalEncoder
 from canrig.runtime.configfile import require
@@ -92,6 +92,8 @@ class SeaPlant:
     """The SEA as an ODE, with its encoders. Pure: no I/O, no clock."""
 
     name = "sea"
+    #: The parameters (table ``[rig.sea]``).
+    Params = SeaParams
     #: Drive nodes this plant uses, one torque input each.
     node_ids: tuple[int, ...] = (1,)
     #: Feedback frame role each node sends (see :func:`canrig.dbc.canopen.names_for_node`).
@@ -122,7 +124,7 @@ class SeaPlant:
         """At rest, hanging: q = q' = theta = theta' = 0 (:ref:`timing-startup`)."""
         return [0.0, 0.0, 0.0, 0.0]
 
-    def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
+    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list[float]:
         """State derivative ``[q', q'', theta', theta'']`` for torque ``u[0]`` (Nm)."""
         q, qd, th, thd = x[0], x[1], x[2], x[3]
         spring = self._k * (th - q)
@@ -151,7 +153,7 @@ class SeaPlant:
 
     def advance(self, x: Sequence[float], u: Sequence[float], dt: float, substeps: int) -> list[float]:
         """RK4 over *dt* in *substeps* steps with *u* held: the same arithmetic as
-        :func:`canrig.rig_sim.integrate.integrate` on :meth:`rhs`, unrolled on scalars (3-4x faster)."""
+        :func:`canrig.rig_sim.integrate.integrate` on :meth:`derivatives`, unrolled on scalars (3-4x faster)."""
         m, c, g, k, j, b, fc, eps = self._m, self._c, self._g, self._k, self._j, self._b, self._fc, self._eps
         sin, tanh = math.sin, math.tanh
         tau = u[0]
@@ -189,3 +191,9 @@ class SeaPlant:
             th = th + h6 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
             thd = thd + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
         return [q, qd, th, thd]
+
+
+if TYPE_CHECKING:  # mypy checks the class against the plant protocol
+    from canrig.rig_sim.plants.protocol import Plant
+
+    _PLANT: type[Plant] = SeaPlant

@@ -3,7 +3,7 @@
 The lockstep closed loop of (b) with every optimisation kept, then with one undone at a time and
 with all undone: python-can's ``virtual`` bus instead of canrig's ``direct`` bus, the cantools codec
 instead of the compiled one (:func:`canrig.dbc.codec.default_backend`), and the generic RK4 on
-``plant.rhs`` at 10 sub-steps instead of the plants' unrolled RK4 at their own maximum step.
+``plant.derivatives`` at 10 sub-steps instead of the plants' unrolled RK4 at their own maximum step.
 Ticks per second (wall), best of a few repeats, all in this one run.
 """
 

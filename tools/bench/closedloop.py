@@ -183,7 +183,7 @@ def _physics_tick_s(plant: str, repeat: int) -> float:
             if adv is not None:
                 adv(x, u, 0.001, n)
             else:
-                integrate(plant_obj.rhs, 0.0, x, u, 0.001, n)
+                integrate(plant_obj.derivatives, 0.0, x, u, 0.001, n)
         return (time.perf_counter() - t0) / 500
 
     return _best(once, repeat)

@@ -48,7 +48,7 @@ def _lockstep_tick_s(
 ) -> float:
     """Seconds per tick of a full lockstep run (start-up and shut-down excluded).
 
-    :param generic_physics: integrate with the generic RK4 on ``plant.rhs`` at 10 sub-steps (what
+    :param generic_physics: integrate with the generic RK4 on ``plant.derivatives`` at 10 sub-steps (what
         the rig did before the plants' unrolled RK4 and per-plant step), to measure what they buy.
     :param bus: ``virtual`` (python-can's) or ``direct`` (canrig's lean in-process bus).
     :param trace: record the trace (candump file and digest), as every run does.

@@ -16,8 +16,15 @@ a master that configures another cycle period. Bus arguments are python-can's ow
 (-i/--interface, -c/--channel, -b/--bitrate, --bus-kwargs ...; python-can's configuration files
 apply when they are omitted).
 
+The plant is canrig's own (sea, arm2) or a plug-in: a class in a file (--plant FILE.py:CLASS),
+in an importable module (--plant module:CLASS) or registered by an installed package in the
+entry-point group canrig.plants (--plant NAME). Its parameters are the table [rig.plant] of
+--config; its drives report the SEA's or the arm's feedback frames (docs/design.md, "Plant
+plug-ins"). A spec that names no usable plant exits 2 with one line saying why.
+
   canrig rig -i remote -c ws://127.0.0.1:54701/ --out /tmp/rig
   canrig rig --plant arm2 -i socketcan -c vcan0
+  canrig rig --plant examples/pendulum.py:Pendulum --config pendulum.toml -i remote -c ws://127.0.0.1:54701/
 """
 
 
