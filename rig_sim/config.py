@@ -78,10 +78,12 @@ class RigParams:
 class RigSetup:
     """Everything the rig needs to start."""
 
+    #: The plant's spec: a registered name (``sea``, ``arm2``), ``FILE.py:CLASS`` or ``module:CLASS``.
     plant: str
     rate_hz: float
     seed: int
     rig: RigParams
+    #: The plant's ``Params`` instance (``None``: the plant takes none, or its defaults).
     plant_params: Any
     #: ``lockstep`` or ``realtime``: the run's mode (informative; the master tells the drive over the
     #: bus, object 0x2F10, and the drive's SYNC-loss and heartbeat supervision follow that).
