@@ -70,6 +70,23 @@ def test_the_pendulum_in_process_follows_its_equation_under_a_commanded_torque()
     assert rig.metrics()["plant"] == PENDULUM and rig.substeps == 1  # max_step_s = 1 ms at 1 kHz
 
 
+def test_the_pendulum_s_drive_keeps_its_watchdogs_and_clamp():
+    from canrig.dbc.e2e import sync_counter
+    from canrig.firmware_py.encode import CommandFrames
+    from canrig.runtime.faults import FaultReason
+
+    rig, _ = _in_process(PENDULUM)
+    tx = CommandFrames((1,))
+    rig.handle(tx.torque(1, 50.0, sync_counter(TICKS - 1)))  # five times the pendulum's peak torque
+    rig.handle(tx.sync(sync_counter(TICKS)))
+    assert rig.drives[1].torque_nm == 10.0 and rig.drives[1].saturations == 1  # clamped to peak_torque_nm
+    emcy = []
+    for k in range(TICKS + 1, TICKS + 5):  # then no command: the command timeout (3 SYNCs) faults the drive
+        emcy += [k for m in rig.handle(tx.sync(sync_counter(k))) if m.arbitration_id == 0x81]  # EMCY_1
+    assert [f.reason for f in rig.faults] == [FaultReason.COMMAND_TIMEOUT] and rig.drives[1].torque_nm == 0.0
+    assert emcy == [TICKS + 3] and rig.faults[0].periods_to_zero_torque == 3
+
+
 def test_the_pendulum_s_parameters_come_from_rig_plant():
     rig, counts = _in_process(PENDULUM, {"plant": {"gear_ratio": 100.0, "gravity_nm": 0.0}})
     assert rig.plant.params.gear_ratio == 100.0 and rig.plant.encoders[0][0].counts_per_rev == 200_000
