@@ -212,6 +212,13 @@ def test_a_plug_in_that_breaks_the_protocol_is_one_line_naming_the_member(tmp_pa
     assert str(err.value).startswith(f"plant {spec!r}: {expected}") and "\n" not in str(err.value)
 
 
+def test_a_plug_in_s_params_must_be_a_frozen_dataclass(tmp_path):
+    body = "from dataclasses import dataclass\n\n@dataclass\nclass Loose:\n    k: float = 1.0\n"
+    spec = _plant_file(tmp_path, body + textwrap.dedent(_good()).replace("    Params = None\n", "    Params = Loose\n"))
+    with pytest.raises(PluginError, match=r"P.Params = <class '.*Loose'>: must be a frozen dataclass or None"):
+        plant_class(spec)
+
+
 def test_a_plug_in_without_a_member_is_named_when_it_is_loaded(tmp_path):
     spec = _plant_file(tmp_path, _good().replace("        max_step_s = 1e-3\n", ""))
     with pytest.raises(PluginError, match=r"class P has no 'max_step_s' \(the plant protocol needs it\)"):

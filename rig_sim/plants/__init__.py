@@ -96,8 +96,9 @@ def _wrong(spec: str, what: str) -> PluginError:
 
 def _check_class(cls: type[Any], spec: str) -> None:
     params = cls.Params
-    if params is not None and not (isinstance(params, type) and dataclasses.is_dataclass(params)):
-        raise _wrong(spec, f"{cls.__name__}.Params = {params!r}: must be a dataclass or None")
+    frozen = isinstance(params, type) and dataclasses.is_dataclass(params) and params.__dataclass_params__.frozen  # type: ignore[attr-defined]
+    if params is not None and not frozen:
+        raise _wrong(spec, f"{cls.__name__}.Params = {params!r}: must be a frozen dataclass or None")
     nodes = cls.node_ids
     if (
         not isinstance(nodes, tuple)
