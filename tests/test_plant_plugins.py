@@ -252,6 +252,14 @@ def test_a_registered_plant_takes_rig_plant_or_its_own_table_not_both():
         rig_setup_from_doc({"rig": {"plant": {}, "sea": {}}})
 
 
+def test_the_effective_configuration_of_a_plug_in_reads_back_the_same():
+    setup = rig_setup_from_doc({"run": {"plant": PENDULUM}, "rig": {"plant": {"gear_ratio": 80.0}}})
+    doc = {"run": {"plant": PENDULUM}, **setup.to_doc()}
+    assert doc["rig"]["plant"]["gear_ratio"] == 80.0 and "sea" not in doc["rig"]
+    again = rig_setup_from_doc(doc)
+    assert again.plant_params == setup.plant_params and again.rig == setup.rig
+
+
 def test_a_plant_without_parameters_refuses_a_table(tmp_path):
     spec = _plant_file(tmp_path, _good())
     with pytest.raises(ConfigError, match=r"rig.plant: plant .* takes no parameters \(its Params is None\)"):
