@@ -86,8 +86,6 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
             if value is not None:
                 run[key] = value
         setup = rig_setup_from_doc(doc, file=args.config, source=source)
-        locked = None if args.rate is None else round(1e6 / args.rate)
-        node = RigNode(setup, locked_period_us=locked)  # a plug-in plant that breaks the protocol fails here
     except CanrigError as exc:  # a bad configuration or DBC: one line, nothing started
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return exc.exit_code
@@ -111,7 +109,8 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
     injector = None
     if setup.faults:
         injector = bus = FaultyBus(bus, list(setup.faults), seed=2 * setup.seed + 1, period_s=setup.period_s)
-    service = RigService(bus, node)
+    locked = None if args.rate is None else round(1e6 / args.rate)
+    service = RigService(bus, RigNode(setup, locked_period_us=locked))
     status = 0
     try:
         service.start()

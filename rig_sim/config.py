@@ -16,7 +16,7 @@ from typing import Any
 
 from canrig.dbc.drive_od import variable
 from canrig.dbc.schedule import every_syncs
-from canrig.rig_sim.plants import default_substeps, param_tables, params_class, plant_names
+from canrig.rig_sim.plants import default_substeps, make_plant, param_tables, params_class, plant_names
 from canrig.runtime.configfile import ConfigError, bind, locate, require, to_table
 from canrig.runtime.errors import PluginError
 from canrig.runtime.faultbus import FaultSpec, parse_fault
@@ -220,6 +220,12 @@ def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, s
     plant_params: Any = None
     if pcls is not None:
         plant_params = bind(pcls, plant_table, name=f"rig.{plant_key}", file=file, source=source)
+    try:  # the built plant against the protocol (encoders, peak torques, one evaluation), before anything starts
+        make_plant(plant, plant_params)
+    except PluginError as exc:
+        raise ConfigError(
+            f"run.plant: {exc}", file=file, line=locate(source, "run", "plant"), key="run.plant"
+        ) from None
     mode = run.get("mode", "lockstep")
     faults = []
     for spec in run.get("faults", ()):

@@ -219,6 +219,15 @@ def test_a_plug_in_s_params_must_be_a_frozen_dataclass(tmp_path):
         plant_class(spec)
 
 
+def test_a_plug_in_that_breaks_the_protocol_is_refused_with_the_configuration(tmp_path):
+    spec = _plant_file(tmp_path, _good(peaks=(1.0, 0.0)))
+    with pytest.raises(ConfigError) as err:
+        rig_setup_from_doc({"run": {"plant": spec}})
+    assert str(err.value) == (
+        f"run.plant: plant {spec!r}: P.peak_torque_nm = (1.0, 0.0): must be a tuple of torques > 0 (Nm), one per node"
+    )
+
+
 def test_a_plug_in_without_a_member_is_named_when_it_is_loaded(tmp_path):
     spec = _plant_file(tmp_path, _good().replace("        max_step_s = 1e-3\n", ""))
     with pytest.raises(PluginError, match=r"class P has no 'max_step_s' \(the plant protocol needs it\)"):
