@@ -139,13 +139,21 @@ class StatusBits(enum.IntFlag):
 
 
 class PowerState(enum.Enum):
-    """CiA 402 power states, with the statusword a drive reports in each (bits 0-6, 9, 4)."""
+    """CiA 402 power states, with the statusword a drive reports in each (bits 0-6, 9, 4).
+
+    The masks (CiA 402 / IEC 61800-7-201, statusword bits 6, 5, 3, 2, 1, 0): not ready to switch on
+    ``x0xx 0000``, switch on disabled ``x1xx 0000``, ready to switch on ``x01x 0001``, switched on
+    ``x01x 0011``, operation enabled ``x01x 0111``, quick stop active ``x00x 0111``, fault reaction
+    active ``x0xx 1111``, fault ``x0xx 1000``.
+    """
 
     NOT_READY_TO_SWITCH_ON = 0x0000
     SWITCH_ON_DISABLED = 0x0250
     READY_TO_SWITCH_ON = 0x0231
     SWITCHED_ON = 0x0233
     OPERATION_ENABLED = 0x0237
+    QUICK_STOP_ACTIVE = 0x0217
+    FAULT_REACTION_ACTIVE = 0x021F
     FAULT = 0x0218
 
 
@@ -164,6 +172,10 @@ def power_state(statusword: int) -> PowerState:
         return PowerState.SWITCHED_ON
     if statusword & 0x006F == 0x0027:
         return PowerState.OPERATION_ENABLED
+    if statusword & 0x006F == 0x0007:
+        return PowerState.QUICK_STOP_ACTIVE
+    if statusword & 0x004F == 0x000F:
+        return PowerState.FAULT_REACTION_ACTIVE
     if statusword & 0x004F == 0x0008:
         return PowerState.FAULT
     raise ValueError(f"statusword 0x{statusword:04X} matches no CiA 402 power state")

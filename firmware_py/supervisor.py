@@ -36,6 +36,8 @@ _NEXT_CONTROLWORD = {
     PowerState.READY_TO_SWITCH_ON: Controlword.switch_on,
     PowerState.SWITCHED_ON: Controlword.enable_operation,
     PowerState.OPERATION_ENABLED: None,
+    PowerState.QUICK_STOP_ACTIVE: Controlword.disable_voltage,  # transition 12, then enable from there
+    PowerState.FAULT_REACTION_ACTIVE: None,  # wait: the drive enters FAULT by itself (transition 14)
 }
 
 

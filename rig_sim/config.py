@@ -17,6 +17,7 @@ from typing import Any
 from canrig.dbc.drive_od import variable
 from canrig.dbc.schedule import every_syncs
 from canrig.rig_sim.plants import default_substeps, make_plant, param_tables, params_class, plant_names
+from canrig.rig_sim.power import PowerParams
 from canrig.runtime.configfile import ConfigError, bind, locate, require, to_table
 from canrig.runtime.errors import PluginError
 from canrig.runtime.faultbus import FaultSpec, parse_fault
@@ -92,6 +93,8 @@ class RigSetup:
     faults: tuple[FaultSpec, ...] = ()
     #: ``rig.substeps`` was 0 (the plant's default): recomputed for the cycle period the bus sets.
     substeps_auto: bool = False
+    #: The drives' power stages at power-on (``[rig.power]``).
+    power: PowerParams = dataclasses.field(default_factory=PowerParams)
 
     @property
     def period_s(self) -> float:
@@ -103,6 +106,9 @@ class RigSetup:
         table = to_table(self.rig)
         if self.plant_params is not None:
             table[param_tables(self.plant)[-1]] = to_table(self.plant_params)
+        power = {key: value for key, value in to_table(self.power).items() if value}
+        if power:  # the stock drives write no table (the goldens' configurations pin every key)
+            table["power"] = power
         return {"rig": table}
 
 
@@ -211,6 +217,9 @@ def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, s
             key="run.seed",
         )
     table = dict(doc.get("rig", {}))
+    power_table = table.pop("power", {})
+    if not isinstance(power_table, dict):
+        raise ConfigError("rig.power must be a table", file=file, line=locate(source, "rig", "power"), key="rig.power")
     plant_key, plant_table = _plant_table(table, plant, pcls, file, source)
     rig = bind(RigParams, table, name="rig", file=file, source=source)
     auto = rig.substeps == 0
@@ -221,11 +230,22 @@ def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, s
     if pcls is not None:
         plant_params = bind(pcls, plant_table, name=f"rig.{plant_key}", file=file, source=source)
     try:  # the built plant against the protocol (encoders, peak torques, one evaluation), before anything starts
-        make_plant(plant, plant_params)
+        built = make_plant(plant, plant_params)
     except PluginError as exc:
         raise ConfigError(
             f"run.plant: {exc}", file=file, line=locate(source, "run", "plant"), key="run.plant"
         ) from None
+    power = bind(PowerParams, power_table, name="rig.power", file=file, source=source)
+    nodes = len(built.node_ids)
+    for key, values in to_table(power).items():
+        if values and len(values) != nodes:
+            raise ConfigError(
+                f"rig.power.{key} = {list(values)}: plant {plant} has {nodes} drive(s), one value each "
+                "(or an empty list: the stock drive)",
+                file=file,
+                line=locate(source, "rig.power", key),
+                key=f"rig.power.{key}",
+            )
     mode = run.get("mode", "lockstep")
     faults = []
     for spec in run.get("faults", ()):
@@ -246,4 +266,5 @@ def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, s
         mode=mode if mode in ("lockstep", "realtime") else "lockstep",
         faults=tuple(faults),
         substeps_auto=auto,
+        power=power,
     )

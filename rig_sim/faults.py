@@ -10,6 +10,7 @@ command to zero torque. The wall-time watchdogs that call :meth:`DriveFaults.syn
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import can
@@ -61,9 +62,13 @@ class DriveFaults:
         raise NotImplementedError
 
     # -- faults -----------------------------------------------------------------------------
-    def _fault(self, node: int, reason: FaultReason, periods_to_zero: float, detail: str = "") -> None:
+    def _fault(
+        self, node: int, reason: FaultReason, periods_to_zero: float, detail: str = "", immediate: bool = False
+    ) -> None:
         code, register = FAULT_CODES[reason]
-        self.drives[node].fault(int(code))
+        ramp_s = self.drives[node].fault(int(code), immediate)  # the fault reaction 0x605E
+        if ramp_s:
+            periods_to_zero += math.ceil(ramp_s / self.period_s - 1e-9)
         self.error_register[node] = register
         self.error_history[node].insert(0, int(code))
         del self.error_history[node][4:]
@@ -88,9 +93,10 @@ class DriveFaults:
         :returns: EMCY and status PDOs to send (if operational).
         """
         for n, drive in self.drives.items():
-            if drive.enabled:
+            if drive.energized:  # no SYNC clocks a reaction ramp: the bridge goes off at once
                 extra = wall_since_sync_s / self.period_s
-                self._fault(n, FaultReason.SYNC_LOSS, self.periods - self.watchdogs[n].last_valid_period + extra)
+                lost = self.periods - self.watchdogs[n].last_valid_period + extra
+                self._fault(n, FaultReason.SYNC_LOSS, lost, immediate=True)
         return self._fault_frames()
 
     def heartbeat_lost(self, node: int, wall_since_heartbeat_s: float) -> list[can.Message]:
@@ -107,14 +113,15 @@ class DriveFaults:
     def bus_lost(self, detail: str) -> None:
         """The bus connection failed: every enabled drive faults (nothing can be sent)."""
         for n, drive in self.drives.items():
-            if drive.enabled:
-                self._fault(n, FaultReason.BUS_LOST, self.periods - self.watchdogs[n].last_valid_period, detail)
+            if drive.energized:
+                lost = self.periods - self.watchdogs[n].last_valid_period
+                self._fault(n, FaultReason.BUS_LOST, lost, detail, immediate=True)
         self._emcy.clear()
 
     @property
     def any_enabled(self) -> bool:
-        """Some drive is in operation enabled (the SYNC-loss watchdog is armed)."""
-        return any(d.enabled for d in self.drives.values())
+        """Some drive's bridge is on (the SYNC-loss watchdog is armed)."""
+        return any(d.energized for d in self.drives.values())
 
     def _fault_frames(self) -> list[can.Message]:
         out = list(self._emcy) if self.nmt_state is NmtState.operational else []

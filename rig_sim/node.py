@@ -44,6 +44,7 @@ from canrig.rig_sim.objects import BusTiming, power_on, read_timing
 from canrig.rig_sim.od import COUNTER_OBJECT, RIG_WIDE, DriveDictionary
 from canrig.rig_sim.pdo import CONTROLWORD, TARGET_TORQUE, Layout, read_layouts
 from canrig.rig_sim.pdosource import TxPdo, live_objects, tx_pdo
+from canrig.rig_sim.power import POWER_OBJECTS
 from canrig.rig_sim.state import RigState
 from canrig.rig_sim.watchdog import DriveWatchdog
 from canrig.rig_sim.world import PlantWorld
@@ -53,7 +54,7 @@ __all__ = ["FAULT_CODES", "RigNode"]  # FAULT_CODES: from canrig.rig_sim.faults
 
 
 #: Objects the rig's timing and limits derive from (re-read when written).
-_TIMING = frozenset({0x1006, 0x1016, 0x1017, 0x2F10, 0x2F11, 0x6072, 0x6076})
+_TIMING = frozenset({0x1006, 0x1016, 0x1017, 0x2F10, 0x2F11, 0x6072, 0x6076, 0x605A, 0x605E, 0x6087}) | POWER_OBJECTS
 
 
 class RigNode(DriveFaults):
@@ -104,7 +105,7 @@ class RigNode(DriveFaults):
             self.od[n] = DriveDictionary(n, self._is_operational, self._written_by(n), locked_period_us)
         for n, od in self.od.items():
             od.live.update(live_objects(state, n))
-            power_on(od, setup, plant.feedback_role)
+            power_on(od, setup, plant.feedback_role, peak_torque_nm=self._plant_peak_nm(n))
         self._configure()
 
     # -- the world, by the names the node has always had ---------------------------------------
@@ -165,6 +166,11 @@ class RigNode(DriveFaults):
         for n, drive in self.drives.items():
             peak = self.plant.peak_torque_nm[self.plant.node_ids.index(n)]
             drive.peak_torque_nm = min(peak, int(self.od[n].get(0x6072)) * self.nm_per_permille[n])
+            drive.configure(self.od[n].get)  # stop setup and power stage (rig_sim/drive.py, power.py)
+
+    def _plant_peak_nm(self, node: int) -> float:
+        """The plant's torque clamp of drive *node* (Nm)."""
+        return float(self.plant.peak_torque_nm[self.plant.node_ids.index(node)])
 
     def _configure_pdos(self) -> None:
         self._status_tx: list[TxPdo] = []
@@ -269,11 +275,11 @@ class RigNode(DriveFaults):
             world = self.world
             world.step([d.torque_nm for d in drives.values()], elapsed)
             pending, watchdogs, periods = self._pending, self.watchdogs, world.periods
+            dt = elapsed * self.period_s
             for n, drive in drives.items():
                 torque = pending.pop(n, None)
-                if torque is not None:
-                    drive.latch(torque)
-                elif drive.enabled:
+                drive.latch(torque, dt)  # None: the last command holds (ramps and I²t advance anyway)
+                if torque is None and drive.enabled:
                     self.missing_commands += 1
                 wd = watchdogs[n]
                 reason = wd.on_sync(drive.enabled, torque is not None, elapsed, periods)
@@ -363,7 +369,8 @@ class RigNode(DriveFaults):
         elif command in (NMT.reset_node, NMT.reset_communication):
             for n in self.drives:
                 self.drives[n] = Drive(n, self.drives[n].peak_torque_nm)
-                power_on(self.od[n], self.setup, self.plant.feedback_role, command == NMT.reset_communication)
+                communication = command == NMT.reset_communication
+                power_on(self.od[n], self.setup, self.plant.feedback_role, communication, self._plant_peak_nm(n))
                 self.error_register[n] = 0
             self.nmt_state = NmtState.pre_operational
             self._configure()
@@ -387,5 +394,6 @@ class RigNode(DriveFaults):
             "frames_rejected": dict(sorted(self.rejected.items())),
             "frames_ignored": self.ignored,
             "saturations": {str(n): d.saturations for n, d in self.drives.items()},
+            "foldback_syncs": {str(n): d.foldback_syncs for n, d in self.drives.items()},
             "faults": [f.to_json() for f in self.faults],
         }

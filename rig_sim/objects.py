@@ -4,7 +4,8 @@
 ``[rig]`` settings (they are the drive's factory setup: cycle period from ``run.rate_hz``, producer
 heartbeat from ``heartbeat_every``, TPDO2's transmission type from ``status_every``, the heartbeat
 consumer from ``heartbeat_timeout_syncs``, the lockstep SYNC-loss time), and the plant's choice
-of feedback TPDO (TPDO1 with both encoders for the SEA, TPDO3 with the joint encoder for the arm).
+of feedback TPDO (TPDO1 with both encoders for the SEA, TPDO3 with the joint encoder for the arm),
+and the power stage of ``[rig.power]`` (:mod:`canrig.rig_sim.power`).
 A master overwrites all of it in PRE-OPERATIONAL; :class:`BusTiming` is what the rig then takes
 from the bus: the cycle period it integrates (0x1006), its heartbeat (0x1017), its heartbeat
 consumer (0x1016), whether the master runs in lockstep (0x2F10) and the SYNC-loss time.
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 
 from canrig.rig_sim.config import RigSetup
 from canrig.rig_sim.od import DriveDictionary
+from canrig.rig_sim.power import power_on_values, store_power_on
 
 __all__ = ["BusTiming", "power_on", "read_timing"]
 
@@ -24,8 +26,15 @@ _COB_INVALID = 0x80000000
 CONTROLLER_NODE = 0x7F
 
 
-def power_on(od: DriveDictionary, setup: RigSetup, feedback_role: str, communication_only: bool = False) -> None:
-    """Store the drive's boot values in *od* (after an NMT reset: the communication ones only)."""
+def power_on(
+    od: DriveDictionary,
+    setup: RigSetup,
+    feedback_role: str,
+    communication_only: bool = False,
+    peak_torque_nm: float = 0.0,
+) -> None:
+    """Store the drive's boot values in *od* (after an NMT reset: the communication ones only);
+    *peak_torque_nm*, the plant's clamp of this drive, sizes a plug-in plant's power stage."""
     period_ms = 1000.0 / setup.rate_hz
     rig = setup.rig
     od.reset(communication_only)
@@ -38,6 +47,8 @@ def power_on(od: DriveDictionary, setup: RigSetup, feedback_role: str, communica
     # the lockstep objects describe the master's communication: a reset communication clears them too
     od.set(0x2F10, 0, 0)
     od.set(0x2F11, 0, round(rig.lockstep_sync_timeout_s * 1000))
+    if not communication_only:  # the power stage: the drive's own setup, kept by a reset communication
+        store_power_on(od, power_on_values(setup.plant, od.node_id - 1, setup.power, peak_torque_nm))
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,9 @@ def _sources(rig: RigState, n: int) -> dict[tuple[int, int], Source]:
         (0x6071, 0): lambda c, k: _permille(drives[n].command_nm, rig.nm_per_permille[n]),
         (0x6061, 0): lambda c, k: int(rig.od[n].local.object_dictionary[0x6060].decode_raw(_stored(rig, n, 0x6060))),
         (0x1001, 0): lambda c, k: rig.error_register[n],
+        # the power stage (rig_sim/power.py): current in per mille of 0x6075, I²t used in per mille
+        (0x6078, 0): lambda c, k: _permille(drives[n].stage.current_a, int(rig.od[n].get(0x6075)) / 1e6),
+        (0x2F21, 0): lambda c, k: round(1000 * drives[n].stage.i2t_used),
     }
 
 

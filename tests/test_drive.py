@@ -62,5 +62,7 @@ def test_statusword_values_match_cia402():
     d = Drive(1, 1.0)
     assert d.statusword == 0x0250
     assert power_state(0x0218) is PowerState.FAULT
+    assert power_state(0x000F) is PowerState.FAULT_REACTION_ACTIVE  # x0xx 1111
+    assert power_state(0x0017) is PowerState.QUICK_STOP_ACTIVE  # x00x 0111
     with pytest.raises(ValueError):
-        power_state(0x000F)
+        power_state(0x0001)  # bit 0 without bit 5: no CiA 402 state

@@ -451,15 +451,13 @@ def test_drive_power_state_machine_transitions():
     d.apply_controlword(0x0F)  # enable operation from switch on disabled: no transition
     assert d.state is PowerState.SWITCH_ON_DISABLED
     d.apply_controlword(0x06)
-    d.apply_controlword(0x0F)  # from ready to switch on: transition 3 first (switched on)
-    assert d.state is PowerState.SWITCHED_ON
-    d.apply_controlword(0x0F)
-    assert d.state is PowerState.OPERATION_ENABLED
+    d.apply_controlword(0x0F)  # from ready to switch on: switch on + enable operation (3 then 4)
+    assert d.state is PowerState.OPERATION_ENABLED and d.taken == [3, 4]
     d.apply_controlword(0x06)  # shutdown from operation enabled: ready to switch on
     assert d.state is PowerState.READY_TO_SWITCH_ON
     e = _enabled()
-    e.apply_controlword(0x0B)  # quick stop (bit 2 low): switch on disabled
-    assert e.state is PowerState.SWITCH_ON_DISABLED
+    e.apply_controlword(0x0B)  # quick stop (bit 2 low), no torque to ramp: 0x605A = 2 ends in switch on disabled
+    assert e.state is PowerState.SWITCH_ON_DISABLED and e.taken == [11, 12]
     f = _enabled()
     f.apply_controlword(0x0D)  # enable voltage low: switch on disabled
     assert f.state is PowerState.SWITCH_ON_DISABLED

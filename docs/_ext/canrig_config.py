@@ -37,6 +37,8 @@ from sphinx.util.docutils import SphinxDirective
 #: Unit suffixes of field names, longest first (the project names fields with their units).
 UNITS: tuple[tuple[str, str], ...] = (
     ("_nm_s_per_rad", "Nm s/rad"),
+    ("_nm_per_a", "Nm/A"),
+    ("_a_per_s", "A/s"),
     ("_nm_per_rad", "Nm/rad"),
     ("_rad_per_s", "rad/s"),
     ("_rad_s", "rad/s"),
@@ -48,6 +50,7 @@ UNITS: tuple[tuple[str, str], ...] = (
     ("_periods", "SYNC periods"),
     ("_pct", "%"),
     ("_nm", "Nm"),
+    ("_a", "A"),
     ("_rad", "rad"),
     ("_deg", "°"),
     ("_hz", "Hz"),
@@ -159,6 +162,7 @@ def collect() -> list[Table]:
                 "run": r.run,
                 "rig": r.rig.rig,
                 f"rig.{plant}": r.rig.plant_params,
+                "rig.power": r.rig.power,
                 "controller": r.controller.controller,
                 "controller.realtime": r.controller.realtime,
                 "controller.drive": r.controller.drive,
@@ -170,7 +174,7 @@ def collect() -> list[Table]:
                 table.readers.append((plant, law))
                 doc: Any = r.doc
                 for part in name.split("."):
-                    doc = doc[part]
+                    doc = doc.get(part, {})  # [rig.power] is written only when it overrides the stock drives
                 for key, value in doc.items():
                     if not isinstance(value, dict):
                         table.written.setdefault(key, {})[(plant, law)] = value
