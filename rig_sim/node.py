@@ -395,5 +395,6 @@ class RigNode(DriveFaults):
             "frames_ignored": self.ignored,
             "saturations": {str(n): d.saturations for n, d in self.drives.items()},
             "foldback_syncs": {str(n): d.foldback_syncs for n, d in self.drives.items()},
+            "i2t_peak": {str(n): round(d.stage.i2t_peak, 4) for n, d in self.drives.items()},
             "faults": [f.to_json() for f in self.faults],
         }

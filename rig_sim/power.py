@@ -86,8 +86,9 @@ class PowerStage:
         self.rating = rating
         #: Torque delivered over the current period (Nm).
         self.torque_nm = 0.0
-        #: The accumulated I²t above the continuous limit (A² s).
+        #: The accumulated I²t above the continuous limit (A² s), and the most it has held.
         self.i2t_a2s = 0.0
+        self.i2t_peak_a2s = 0.0
         #: The current limit acted on the last step (peak, foldback or rate).
         self.limited = False
         #: The I²t foldback reduced the current on the last step.
@@ -115,12 +116,20 @@ class PowerStage:
         limit = self.rating.i2t_limit_a2s
         return min(1.0, self.i2t_a2s / limit) if limit > 0 else 0.0
 
+    @property
+    def i2t_peak(self) -> float:
+        """The most of the I²t limit used so far (0 .. 1): below 1, the stage never folded back."""
+        limit = self.rating.i2t_limit_a2s
+        return min(1.0, self.i2t_peak_a2s / limit) if limit > 0 else 0.0
+
     def cool(self, dt_s: float) -> None:
         """Advance the I²t sum by *dt_s* with the current of the period that ended (A² s)."""
         if dt_s > 0:
             i = self.current_a
             ic = self.rating.continuous_current_a
             self.i2t_a2s = max(0.0, self.i2t_a2s + (i * i - ic * ic) * dt_s)
+            if self.i2t_a2s > self.i2t_peak_a2s:
+                self.i2t_peak_a2s = self.i2t_a2s
 
     def step(self, demand_nm: float, dt_s: float, clamp_nm: float) -> float:
         """One SYNC: account the period that ended (*dt_s*), then deliver *demand_nm* for the next.

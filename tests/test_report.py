@@ -40,7 +40,7 @@ def test_whole_pipeline_on_short_runs(tmp_path, monkeypatch):
     lines: list[str] = []
     path = build_report(tmp_path, workers=2, sweep=False, progress=lines.append)
     text = path.read_text(encoding="utf-8")
-    assert len([x for x in lines if re.match(r"\[ ?\d+/9\]", x)]) == 9
+    assert len([x for x in lines if re.match(r"\[ ?\d+/12\]", x)]) == 12  # 9 + the power stage's 3
     for png in re.findall(r"\]\(([^)]+\.png)\)", text):
         assert (tmp_path / png).stat().st_size > 10_000, png
     assert len(re.findall(r"\]\(([^)]+\.png)\)", text)) == 11
@@ -54,11 +54,12 @@ def test_whole_pipeline_on_short_runs(tmp_path, monkeypatch):
         "eq. 4 pointwise",
         "1 ms",
         "Coulomb 0.5 Nm",
+        "### Paper B on a real power stage (I²t foldback)",
     ):
         assert key in text, key
     verdicts = re.findall(r"- \*\*(Held|Partly held|Did not hold[^.]*)\.\*\*", text)
     assert len(verdicts) == 9
-    for name in ("sea-rise-fir", "sea-esc", "arm2-linear"):
+    for name in ("sea-rise-fir", "sea-esc", "arm2-linear", "power-arm2-atan"):
         assert (tmp_path / "runs" / name / "metrics.json").exists()
 
 
@@ -224,3 +225,43 @@ def test_a_faulted_run_means_exit_1_and_no_report(tmp_path, monkeypatch, capsys)
     assert not (tmp_path / "report.md").exists() and not list(tmp_path.glob("*.png"))
     m = json.loads((tmp_path / "runs" / "sea-sgc" / "metrics.json").read_text())
     assert m["faults"][0]["reason"] == "feedback_lost"  # the run itself is kept, for a look
+
+
+# -- paper B on a real power stage ---------------------------------------------------------------
+def test_an_undersized_drive_folds_back_and_the_stock_one_does_not(tmp_path):
+    """The linear law for 6 s on the stock arm and on the section's undersized drive: only the
+    undersized drive folds joint 1 back (after about 5 s), and the tracking shows it."""
+    from canrig.tools.report.execute import execute, load_samples
+    from canrig.tools.report.plan import RunSpec
+    from canrig.tools.report.power_section import power_row, power_section, power_specs
+
+    small = power_specs(6.0)[0]
+    assert small.law == "linear" and small.doc()["rig"]["power"]["continuous_current_a"] == [5.0, 5.0]
+    recs = execute([RunSpec("arm2-linear", "arm2", "linear", 6.0), small], tmp_path, workers=2, progress=None)
+    assert all(r.exit_code == 0 for r in recs.values())
+    stock, under = recs["arm2-linear"].metrics, recs["power-arm2-linear"].metrics
+    assert stock["rig"]["foldback_syncs"] == {"1": 0, "2": 0}  # the papers' run stays within the ratings
+    assert 0 < stock["rig"]["i2t_peak"]["1"] < 0.2
+    s = load_samples(recs["arm2-linear"].out_dir)
+    rows = [power_row("linear", j, stock, under, s, 65.8) for j in (1, 2)]
+    assert rows[0].foldback_s > 0.1 and rows[0].i2t_peak == 1.0 and rows[0].continuous_nm == 40.0
+    assert rows[1].foldback_s == 0.0  # joint 2's stock drive: its 5 ms spike is no I²t load
+    assert rows[0].rms_demand_nm > rows[0].continuous_nm
+    assert rows[0].rms_error_deg > 2 * rows[0].stock_rms_error_deg
+    text = "\n".join(power_section(rows, 6.0))
+    assert "| `linear` | 1 | 65.8 |" in text and "12 A peak (96 Nm), 5 A continuous (40 Nm)" in text
+    assert "Every law folds joint 1's drive back (`linear` " in text
+
+
+def test_the_power_reading_follows_the_numbers():
+    from canrig.tools.report.power_section import PowerRow, power_section
+
+    def rows(folds, rms):
+        return [
+            PowerRow(law, 1, 40.0, 66.0, r, 0.04, f, 1.0, 0.2, 9.0, 0.6, 20.0) for law, f, r in zip("abc", folds, rms)
+        ]
+
+    assert "No law folds" in "\n".join(power_section(rows([0.0, 0.0, 0.0], [47, 47, 47]), 10))
+    assert "Every law folds" in "\n".join(power_section(rows([0.4, 0.5, 0.9], [47, 47, 47]), 10))
+    mixed = "\n".join(power_section(rows([0.4, 0.0, 0.9], [47, 30, 47]), 10))
+    assert "Time in foldback on joint 1: `a` 0.40 s, `b` 0.00 s, `c` 0.90 s." in mixed

@@ -35,6 +35,7 @@ from canrig.tools.report.plan import (
     nominal_link_frequency,
     sweep_run_name,
 )
+from canrig.tools.report.power_section import power_row, power_section, power_specs
 from canrig.tools.run.config import resolve
 
 __all__ = ["ReportError", "build_report"]
@@ -73,6 +74,9 @@ def build_report(
     specs = build_plan(sweep)
     # the closed-loop check of `canrig identify` rides with the sweep: its experiments run in this batch
     specs += identify_specs(SWEEP_SHIFTS) if sweep else []
+    # paper B on a real power stage: the arm's laws once more on an undersized drive
+    arm_specs = [s for s in specs if s.plant == "arm2"]
+    specs += power_specs(arm_specs[0].duration_s) if arm_specs else []
     if progress is not None:
         progress(f"canrig report: {len(specs)} lockstep runs, {workers} at a time, into {out_dir / 'runs'}")
     records = execute(specs, out_dir / "runs", workers=workers, progress=progress)
@@ -112,6 +116,18 @@ def build_report(
         for j in (1, 2):
             arm_rows[(law, j)] = arm_row(law, j, arm_s[law], records[f"arm2-{law}"].metrics, printed[j - 1])
     arm_task = resolve(None, {"plant": "arm2"}).controller.task
+    power_rows = [
+        power_row(
+            law,
+            j,
+            records[f"arm2-{law}"].metrics,
+            records[f"power-arm2-{law}"].metrics,
+            arm_s[law],
+            arm_rows[(law, j)].start_demand_nm,
+        )
+        for law in ARM_ORDER
+        for j in (1, 2)
+    ]
 
     fig = {}
     c = sea.controller.tables
@@ -186,6 +202,7 @@ def build_report(
         "identify_section": identify_lines,
         "arm_rows": [arm_rows[(law, j)] for law in ARM_ORDER for j in (1, 2)],
         "arm_claims": arm_claims(arm_rows),
+        "power_section": power_section(power_rows, records[f"power-arm2-{ARM_ORDER[0]}"].spec.duration_s),
         "misprints": [
             f"- Paper A, eq. 18: the FIR coefficients as printed sum to {raw_sum:.4f}, not 1 (eq. 9); unnormalised, "
             "the link would land 6 % off target. We normalise them (`[controller.fir] normalise = true`); Fig. 7 "

@@ -227,6 +227,7 @@ def render(*, ctx: Mapping[str, Any]) -> str:
         "",
         _claims(ctx["arm_claims"]),
         "",
+        *ctx.get("power_section", []),
         "## Misprints and readings",
         "",
         *ctx["misprints"],

@@ -48,12 +48,16 @@ class RunSpec:
     rig: dict[str, Any] = field(default_factory=dict)
     #: Relative shift of the link frequency (sweep runs; 0 for the nominal plant).
     shift: float = 0.0
+    #: Overrides of the drives' power stages, table ``[rig.power]`` (empty: the stock drives).
+    power: dict[str, Any] = field(default_factory=dict)
 
     def doc(self) -> dict[str, Any]:
         """The configuration document of the run (defaults fill the rest)."""
         out: dict[str, Any] = {"run": {"plant": self.plant, "law": self.law, "duration_s": self.duration_s}}
         if self.rig:
             out["rig"] = {self.plant: dict(self.rig)}
+        if self.power:
+            out.setdefault("rig", {})["power"] = dict(self.power)
         return out
 
 
