@@ -20,7 +20,7 @@ clock is read. The current is held over each period (zero-order hold, as the phy
 constant torque per period); the lag is its exact discretisation ``1 - exp(-2 pi f T)``.
 
 :func:`power_on_values` sizes each drive like a real motor and amplifier for the papers' rigs (see
-docs/hardware.md, "The power stage"); ``[rig.power]`` (:class:`PowerParams`) overrides them.
+docs/drive.md, "The power stage"); ``[rig.power]`` (:class:`PowerParams`) overrides them.
 """
 
 from __future__ import annotations
@@ -181,7 +181,7 @@ class PowerStage:
 class PowerParams:
     """The drives' power stages at power-on (table ``[rig.power]``): one value per drive node, in
     node order (the arm: joint 1, joint 2). An empty list keeps the plant's stock motor and
-    amplifier (docs/hardware.md, "The power stage"). The master may write the objects over SDO."""
+    amplifier (docs/drive.md, "The power stage"). The master may write the objects over SDO."""
 
     #: Torque per ampere at the joint (motor torque constant times the gear), stored as the motor
     #: rated current 0x6075 = 0x6076 / this.

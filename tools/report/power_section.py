@@ -2,7 +2,7 @@
 
 Paper B argues that a law whose torque is bounded by construction suits actuators with bounded
 inputs. A real amplifier bounds more than the peak: its I²t protection folds the current back to
-the continuous limit once the demand has stayed above it for long enough (docs/hardware.md, "The
+the continuous limit once the demand has stayed above it for long enough (docs/drive.md, "The
 power stage"). This section runs each law once more on the same arm, with joint 1's drive set to a
 continuous limit below the linear law's start demand (:data:`UNDERSIZED`, ``[rig.power]``), and
 reports, per law and joint, how long the drive spent in I²t foldback, how much of the I²t limit
@@ -161,7 +161,7 @@ def power_section(rows: Sequence[PowerRow], duration_s: float) -> list[str]:
         f"(`[rig.power]`): {_stage(0)}, the continuous limit below the linear law's start demand; joint 2: "
         f"{_stage(1)}. Above the continuous "
         "limit the drive integrates (i² − Ic²) dt and, once that reaches (Ip² − Ic²) tp, folds the current "
-        'back to the continuous limit (Copley\'s I²t, docs/hardware.md). "Stock drive: I²t used" is the '
+        'back to the continuous limit (Copley\'s I²t, docs/drive.md). "Stock drive: I²t used" is the '
         "most of that limit the main runs' drives used: below 100 % they never folded back.",
         "",
         table(header, body),
