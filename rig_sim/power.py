@@ -83,7 +83,7 @@ class PowerStage:
     """
 
     def __init__(self, rating: StageRating) -> None:
-        self.rating = rating
+        self.configure(rating)
         #: Torque delivered over the current period (Nm).
         self.torque_nm = 0.0
         #: The accumulated I²t above the continuous limit (A² s), and the most it has held.
@@ -98,6 +98,15 @@ class PowerStage:
     def configure(self, rating: StageRating) -> None:
         """New limits (a master wrote an object); the I²t sum and the current are kept."""
         self.rating = rating
+        kt = rating.torque_constant_nm_per_a
+        # what every SYNC needs, in torque units (the hot path reads plain attributes)
+        self._inv_kt = 1.0 / kt
+        self._peak_nm = rating.peak_current_a * kt
+        self._cont_nm = rating.continuous_current_a * kt
+        self._ic2 = rating.continuous_current_a**2
+        self._limit_a2s = rating.i2t_limit_a2s
+        self._rate_nm_per_s = rating.current_rate_a_per_s * kt
+        self._two_pi_bw = 2.0 * math.pi * rating.current_loop_bandwidth_hz
 
     def reset(self) -> None:
         """The bridge is off: no current (the I²t sum keeps cooling while the drive is idle)."""
@@ -108,28 +117,31 @@ class PowerStage:
     @property
     def current_a(self) -> float:
         """Current delivered over the current period (A)."""
-        return self.torque_nm / self.rating.torque_constant_nm_per_a
+        return self.torque_nm * self._inv_kt
 
     @property
     def i2t_used(self) -> float:
         """The I²t sum as a fraction of the limit (0 .. 1; 0 without foldback)."""
-        limit = self.rating.i2t_limit_a2s
+        limit = self._limit_a2s
         return min(1.0, self.i2t_a2s / limit) if limit > 0 else 0.0
 
     @property
     def i2t_peak(self) -> float:
         """The most of the I²t limit used so far (0 .. 1): below 1, the stage never folded back."""
-        limit = self.rating.i2t_limit_a2s
+        limit = self._limit_a2s
         return min(1.0, self.i2t_peak_a2s / limit) if limit > 0 else 0.0
 
     def cool(self, dt_s: float) -> None:
         """Advance the I²t sum by *dt_s* with the current of the period that ended (A² s)."""
         if dt_s > 0:
-            i = self.current_a
-            ic = self.rating.continuous_current_a
-            self.i2t_a2s = max(0.0, self.i2t_a2s + (i * i - ic * ic) * dt_s)
-            if self.i2t_a2s > self.i2t_peak_a2s:
-                self.i2t_peak_a2s = self.i2t_a2s
+            i = self.torque_nm * self._inv_kt
+            total = self.i2t_a2s + (i * i - self._ic2) * dt_s
+            if total <= 0.0:
+                self.i2t_a2s = 0.0
+            else:
+                self.i2t_a2s = total
+                if total > self.i2t_peak_a2s:
+                    self.i2t_peak_a2s = total
 
     def step(self, demand_nm: float, dt_s: float, clamp_nm: float) -> float:
         """One SYNC: account the period that ended (*dt_s*), then deliver *demand_nm* for the next.
@@ -139,17 +151,12 @@ class PowerStage:
         :param clamp_nm: the torque clamp (0x6072 and the rig's peak, Nm), applied first.
         :returns: the torque delivered until the next SYNC (Nm).
         """
-        r = self.rating
         self.cool(dt_s)
-        kt = r.torque_constant_nm_per_a
-        current_nm = r.peak_current_a * kt
-        limit_nm = clamp_nm
+        limit_nm = clamp_nm if clamp_nm <= self._peak_nm else self._peak_nm
         folded = False
-        if current_nm < limit_nm:
-            limit_nm = current_nm
-        limit = r.i2t_limit_a2s
-        if limit > 0 and self.i2t_a2s >= limit and r.continuous_current_a * kt < limit_nm:
-            limit_nm = r.continuous_current_a * kt
+        limit = self._limit_a2s
+        if limit > 0 and self.i2t_a2s >= limit and self._cont_nm < limit_nm:
+            limit_nm = self._cont_nm
             folded = True
         if demand_nm > limit_nm:
             target, limited = limit_nm, True
@@ -158,18 +165,17 @@ class PowerStage:
         else:
             target, limited = demand_nm, False
         self.folded = folded and limited
-        rate = r.current_rate_a_per_s
+        rate = self._rate_nm_per_s
         if rate > 0 and dt_s > 0:
-            most = rate * kt * dt_s
+            most = rate * dt_s
             prev = self._reference_nm
             if target > prev + most:
                 target, limited = prev + most, True
             elif target < prev - most:
                 target, limited = prev - most, True
         self._reference_nm = target
-        bw = r.current_loop_bandwidth_hz
-        if bw > 0 and dt_s > 0:
-            alpha = 1.0 - math.exp(-2.0 * math.pi * bw * dt_s)
+        if self._two_pi_bw > 0 and dt_s > 0:
+            alpha = 1.0 - math.exp(-self._two_pi_bw * dt_s)
             self.torque_nm += alpha * (target - self.torque_nm)
         else:
             self.torque_nm = target
@@ -198,22 +204,21 @@ class PowerParams:
     current_loop_bandwidth_hz: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        for key in (
-            "torque_constant_nm_per_a",
-            "peak_current_a",
-            "continuous_current_a",
-            "peak_time_s",
-            "current_rate_a_per_s",
-            "current_loop_bandwidth_hz",
-        ):
+        # (key, lowest, highest): the objects' ranges in these units (0x2110/0x2111 INTEGER16 in
+        # 0.01 A, 0x2112 UNSIGNED16 in ms, 0x2113 INTEGER32 in mA/s, 0x2F20 UNSIGNED16 in Hz; the
+        # torque constant keeps 0x6075 = 10 Nm / kt at 1 mA or more)
+        ranges = (
+            ("torque_constant_nm_per_a", 0.0, 10000.0, "> 0 and <= 10000"),
+            ("peak_current_a", 0.0, 327.67, "> 0 and <= 327.67 (0x2110 counts 0.01 A in 16 bits)"),
+            ("continuous_current_a", 0.0, 327.67, "> 0 and <= 327.67 (0x2111 counts 0.01 A in 16 bits)"),
+            ("peak_time_s", 0.0, 65.535, "> 0 and <= 65.535 (0x2112 counts ms in 16 bits)"),
+            ("current_rate_a_per_s", -1.0, 2147483.0, ">= 0 (0: off) and <= 2147483"),
+            ("current_loop_bandwidth_hz", -1.0, 65535.0, ">= 0 (0: ideal) and <= 65535"),
+        )
+        for key, low, high, valid in ranges:
             values = getattr(self, key)
-            strict = key not in ("current_rate_a_per_s", "current_loop_bandwidth_hz")
-            require(
-                all((v > 0) if strict else (v >= 0) for v in values),
-                key,
-                list(values),
-                "every value must be > 0" if strict else "every value must be >= 0 (0: off)",
-            )
+            ok = all((v >= 0 if low < 0 else v > low) and v <= high for v in values)
+            require(ok, key, list(values), f"every value must be {valid}")
 
 
 #: Stock stages per plant, per drive node: (torque constant Nm/A, peak A, continuous A, peak time s).

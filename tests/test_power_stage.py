@@ -160,4 +160,6 @@ def test_rig_power_overrides_the_stock_drive_and_is_checked():
         rig_setup_from_doc({"run": {"plant": "arm2"}, "rig": {"power": {"continuous_current_a": [3.0]}}})
     with pytest.raises(ConfigError, match=r"rig\.power\.peak_time_s = \[0\.0\]: every value must be > 0"):
         rig_setup_from_doc({"rig": {"power": {"peak_time_s": [0.0]}}})
+    with pytest.raises(ConfigError, match=r"rig\.power\.peak_current_a = \[400\.0\]: .* <= 327\.67 \(0x2110"):
+        rig_setup_from_doc({"rig": {"power": {"peak_current_a": [400.0]}}})
     assert PowerParams() == rig_setup_from_doc({}).power
