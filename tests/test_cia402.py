@@ -226,3 +226,79 @@ def test_an_immediate_fault_ignores_the_reaction_ramp():
     d = drive_in(OE, x605E=2)
     d.latch(8.0, PERIOD_S)
     assert d.fault(0x8100, immediate=True) == 0.0 and d.state is FAULT and d.torque_nm == 0.0
+
+
+# -- over the bus: the rig node, configured by SDO, driven by frames ------------------------------
+def _rig(**objects: tuple[int, int]):
+    """A SEA rig with *objects* (``x605A=(6, 2)``: value, size) written over SDO, enabled."""
+    import can
+
+    from canrig.dbc.canopen import NMT, Controlword
+    from canrig.firmware_py.encode import CommandFrames
+    from canrig.rig_sim.config import RigParams, RigSetup
+    from canrig.rig_sim.node import RigNode
+    from canrig.rig_sim.plants.sea import SeaParams
+
+    tx = CommandFrames((1,))
+    node = RigNode(
+        RigSetup(plant="sea", rate_hz=1000.0, seed=0, rig=RigParams(status_every=1), plant_params=SeaParams())
+    )
+    node.boot()
+    for key, (value, size) in objects.items():
+        index = int(key[1:], 16)
+        data = bytes([{1: 0x2F, 2: 0x2B, 4: 0x23}[size], index & 0xFF, index >> 8, 0]) + value.to_bytes(size, "little")
+        reply = node.handle(can.Message(arbitration_id=0x601, data=data.ljust(8, b"\0"), is_extended_id=False))
+        assert reply[0].data[0] == 0x60
+    node.handle(tx.nmt(NMT.start))
+    for cw in (Controlword.shutdown, Controlword.switch_on, Controlword.enable_operation):
+        node.handle(tx.controlword(1, int(cw), 0))
+    return node, tx
+
+
+def _status(frames):
+    from canrig.dbc.codec import get_codec
+
+    codec = get_codec()
+    return [codec["STATUS_1"].decode(m.data) for m in frames if m.arbitration_id == 0x281]
+
+
+def test_quick_stop_over_the_bus_ramps_in_the_status_pdos():
+    from canrig.dbc.e2e import sync_counter
+
+    node, tx = _rig(x605A=(2, 2), x6087=(5000, 4))  # 50 Nm/s
+    for k in range(5):
+        node.handle(tx.sync(sync_counter(k)))
+        node.handle(tx.torque(1, 10.0, sync_counter(k)))
+    out = node.handle(tx.controlword(1, QUICK_STOP, sync_counter(4)))
+    assert [int(s[0]) for s in _status(out)] == [0x0217]  # quick stop active, reported at once
+    seen = []
+    for k in range(5, 300):
+        for s in _status(node.handle(tx.sync(sync_counter(k)))):
+            seen.append((k, int(s[0]), float(s[1])))
+    ramp = [(k, tq) for k, w, tq in seen if in_state_word(w, QSA)]
+    assert ramp[0][1] == pytest.approx(10.0 - 50.0 * PERIOD_S, abs=0.01)
+    off = next(k for k, w, _ in seen if in_state_word(w, SOD))
+    assert off - 4 == math.ceil(10.0 / 50.0 / PERIOD_S)  # 0.2 s of ramp, then switch on disabled
+    assert all(tq == 0.0 for k, w, tq in seen if k >= off)
+
+
+def test_a_command_timeout_with_a_ramped_fault_reaction():
+    from canrig.dbc.e2e import sync_counter
+
+    node, tx = _rig(x605E=(2, 2), x6087=(10000, 4))  # 100 Nm/s
+    for k in range(5):
+        node.handle(tx.sync(sync_counter(k)))
+        node.handle(tx.torque(1, 8.0, sync_counter(k)))
+    words = []
+    for k in range(5, 200):  # no more commands: the command timeout (3 SYNCs) faults the drive
+        words += [(k, int(s[0]), float(s[1])) for s in _status(node.handle(tx.sync(sync_counter(k))))]
+    reacting = [k for k, w, _ in words if in_state_word(w, FRA)]
+    faulted = next(k for k, w, _ in words if in_state_word(w, FAULT))
+    assert reacting and faulted - reacting[0] == math.ceil(8.0 / 100.0 / PERIOD_S)  # 80 SYNCs of ramp
+    assert node.faults[0].periods_to_zero_torque == 3 + 80
+    assert node.drives[1].torque_nm == 0.0 and node.drives[1].state is FAULT
+
+
+def in_state_word(word: int, state: PowerState) -> bool:
+    mask, value = STATUSWORD[state]
+    return word & mask == value
