@@ -163,3 +163,14 @@ def test_rig_power_overrides_the_stock_drive_and_is_checked():
     with pytest.raises(ConfigError, match=r"rig\.power\.peak_current_a = \[400\.0\]: .* <= 327\.67 \(0x2110"):
         rig_setup_from_doc({"rig": {"power": {"peak_current_a": [400.0]}}})
     assert PowerParams() == rig_setup_from_doc({}).power
+
+
+def test_the_current_loop_bandwidth_is_an_object_of_the_drive():
+    node = sea_rig(x2F20=(50, 2))  # 50 Hz
+    assert node.drives[1].stage.rating.current_loop_bandwidth_hz == 50.0
+    rows = list(hold(node, 4.0, 12))
+    first = min(k for k, _, tq in rows if tq > 0)
+    got = [tq for k, _, tq in rows if k >= first][:8]
+    want = [4.0 * (1 - math.exp(-2 * math.pi * 50 * PERIOD_S * (n + 1))) for n in range(8)]
+    assert got == pytest.approx(want, abs=0.005)  # 0x6077 counts 0.01 Nm
+    assert not any(w & LIMIT for _, w, _ in rows)
