@@ -174,3 +174,14 @@ def test_the_current_loop_bandwidth_is_an_object_of_the_drive():
     want = [4.0 * (1 - math.exp(-2 * math.pi * 50 * PERIOD_S * (n + 1))) for n in range(8)]
     assert got == pytest.approx(want, abs=0.005)  # 0x6077 counts 0.01 Nm
     assert not any(w & LIMIT for _, w, _ in rows)
+
+
+def test_a_plug_in_plant_gets_a_stage_that_never_limits_below_its_clamp():
+    from pathlib import Path
+
+    spec = f"{Path(__file__).resolve().parents[1] / 'examples' / 'pendulum.py'}:Pendulum"
+    node = RigNode(rig_setup_from_doc({"run": {"plant": spec}}))
+    clamp = node.plant.peak_torque_nm[0]
+    r = node.drives[1].stage.rating
+    assert r.continuous_current_a * r.torque_constant_nm_per_a == pytest.approx(clamp)  # no I²t below the clamp
+    assert r.peak_current_a * r.torque_constant_nm_per_a == pytest.approx(1.2 * clamp)
