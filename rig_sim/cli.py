@@ -17,12 +17,11 @@ from pathlib import Path
 from can import cli as can_cli
 
 from canrig.rig_sim.config import rig_setup_from_doc
-from canrig.rig_sim.node import RigNode
+from canrig.rig_sim.onbus import RigOnBus
 from canrig.rig_sim.plants import plant_names
-from canrig.rig_sim.service import RIG_HOPS, BusLost, RigService
+from canrig.rig_sim.service import RIG_HOPS, BusLost
 from canrig.runtime.configfile import read_toml
 from canrig.runtime.errors import CanrigError
-from canrig.runtime.faultbus import FaultyBus
 from canrig.runtime.hops import HopLog
 from canrig.runtime.rt import enter_sched_fifo, pin_cpus, quiet_gc
 
@@ -106,27 +105,22 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
         print(f"{prog}: warning: {refused}", file=sys.stderr)
     hop_file = getattr(args, "hops", None)
     hops = HopLog("rig", RIG_HOPS) if hop_file else None
-    injector = None
-    if setup.faults:
-        injector = bus = FaultyBus(bus, list(setup.faults), seed=2 * setup.seed + 1, period_s=setup.period_s)
     locked = None if args.rate is None else round(1e6 / args.rate)
-    service = RigService(bus, RigNode(setup, locked_period_us=locked))
+    rig = RigOnBus(bus, setup, locked_period_us=locked)
     status = 0
     try:
-        service.start()
+        rig.start()
         quiet_gc()
-        service.serve(stop, hops=hops)
+        rig.service.serve(stop, hops=hops)
     except BusLost as exc:
         print(f"{prog}: error: {exc}; drives faulted (zero torque)", file=sys.stderr)
         status = 1
     finally:
         with contextlib.suppress(Exception):  # a dead transport may fail to close; nothing left to do
-            bus.shutdown()
+            rig.bus.shutdown()
         if args.out is not None:
             args.out.mkdir(parents=True, exist_ok=True)
-            metrics = service.metrics()
-            if injector is not None:
-                metrics["faults_injected"] = dict(sorted(injector.injected.items()))
+            metrics = rig.metrics()
             (args.out / "rig-metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         if hops is not None and hop_file is not None:
             hops.write(hop_file)

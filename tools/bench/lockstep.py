@@ -1,5 +1,6 @@
-"""One lockstep run of the bench, timed: :class:`canrig.firmware_py.loop.LockstepLoop` against the
-in-process rig, the trace recorder timing its own batches, the samples streaming to disk; seconds
+"""One lockstep run of the bench, timed: the lockstep run as ``canrig run`` wires it
+(:func:`canrig.tools.run.lockstep.lockstep`: :class:`canrig.firmware_py.loop.LockstepLoop` against the
+in-process rig), the trace recorder timing its own batches, the samples streaming to disk; seconds
 per tick on two clocks (wall, and the loop thread's CPU time), start-up and shut-down excluded.
 Used by the closed-loop section (:mod:`canrig.tools.bench.closedloop`), the ablation and the
 recorder's paired rounds (:mod:`canrig.tools.bench.recorder`)."""
@@ -11,13 +12,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from canrig.firmware_py.config import build_app
-from canrig.firmware_py.loop import LockstepLoop
 from canrig.rig_sim.node import RigNode
-from canrig.rig_sim.service import RigService
 from canrig.tools.bus.specs import BusSpec
 from canrig.tools.run.config import resolve
-from canrig.tools.run.samples import SampleStream
+from canrig.tools.run.lockstep import lockstep
 from canrig.tools.trace.recorder import TraceRecorder
 
 __all__ = ["CLOCKS", "PAIRS"]
@@ -88,37 +86,29 @@ def _lockstep_run(
     """
     r = resolve(None, {"plant": plant, "law": law, "duration_s": ticks / 1000.0})
     spec = BusSpec.direct() if bus == "direct" else BusSpec.virtual()
-    ctrl, rig_bus = spec.open(), spec.open()
+    node = None
+    if generic_physics:
+        node = RigNode(r.rig)
+        node.world.advance, node.world.substeps = None, 10
+    marks: dict[int, tuple[float, float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         rec = _TimedRecorder(Path(tmp) / "trace.log", sim_period_s=r.run.period_s, process=process) if trace else None
         if rec is not None:
             rec.wait_ready()  # a writer process's start (~0.3 s of CPU) is not a per-tick cost
         try:
-            app = build_app(r.controller)
-            node = RigNode(r.rig)
-            if generic_physics:
-                node.world.advance, node.world.substeps = None, 10
-            rig = RigService(rig_bus, node)
-            rig.start()
-            marks: dict[int, tuple[float, float]] = {}
-            loop = LockstepLoop(
-                ctrl,
-                app,
-                rate_hz=r.run.rate_hz,
-                ticks=r.run.ticks,
-                params=r.controller.controller,
-                idle=rig.service,
+            with lockstep(
+                r,
+                spec,
                 sink=rec,
+                samples_to=Path(tmp) / "samples.f64",
                 progress=lambda k, _n: marks.__setitem__(k, _now()),
                 progress_every=max(1, ticks // 10),
-                samples=SampleStream(Path(tmp) / "samples.f64", app.columns),
-            )
-            res = loop.run()
+                node=node,
+            ) as wired:
+                res = wired.run()
         finally:
             if rec is not None:
                 rec.close()
-            ctrl.shutdown()
-            rig_bus.shutdown()
     if res.faulted or len(marks) < 2:
         raise RuntimeError(f"bench lockstep {plant}/{law} did not run cleanly: {res.faults}")
     ks = sorted(marks)

@@ -27,7 +27,6 @@ rig that served other controllers before the trace began: its plant state is not
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +37,7 @@ from canrig.dbc.codec import get_codec
 from canrig.dbc.errors import FrameError
 from canrig.rig_sim.node import RigNode
 from canrig.runtime.faultbus import FaultyBus, parse_fault
+from canrig.runtime.seeds import run_seeds
 from canrig.tools.replay.engine import find_config
 from canrig.tools.replay.frames import (
     decode_signals,
@@ -46,7 +46,7 @@ from canrig.tools.replay.frames import (
     same_frame,
     sync_id,
 )
-from canrig.tools.replay.rigreport import format_rig_report, rig_report_json
+from canrig.tools.replay.rigreport import RigDivergence, RigReplayReport, format_rig_report, rig_report_json
 from canrig.tools.run.config import resolve
 from canrig.tools.trace.reader import TraceFrame, read_trace
 
@@ -56,64 +56,6 @@ __all__ = ["RigDivergence", "RigReplayReport", "format_rig_report", "is_rig_fram
 def is_rig_frame(msg: can.Message) -> bool:
     """A standard data frame of a DBC message the drives send (any sender but the controller)."""
     return in_dbc(msg) and not msg.is_remote_frame and not is_controller_frame(msg)
-
-
-@dataclass
-class RigDivergence:
-    """One place where the replayed rig differs from the recorded one.
-
-    :ivar kind: ``changed`` (same place, other bytes), ``missing`` (recorded, not produced),
-        ``extra`` (produced, not recorded).
-    :ivar tick: the tick of the recorded frame (``changed``/``missing``) or of the controller frame
-        the rig was answering (``extra``); -1 before the first SYNC.
-    :ivar expected: the recorded rig frame (``None`` for ``extra``).
-    :ivar produced: the frame the replayed rig sent (``None`` for ``missing``).
-    :ivar signals: ``(signal, recorded, produced)`` of every signal that differs (``changed``).
-    :ivar count: frames this entry stands for (``missing`` at the end of the replay).
-    """
-
-    kind: str
-    tick: int
-    expected: TraceFrame | None
-    produced: can.Message | None
-    signals: list[tuple[str, Any, Any]] = field(default_factory=list)
-    count: int = 1
-
-
-@dataclass
-class RigReplayReport:
-    """Everything :func:`replay_rig` found."""
-
-    trace: Path
-    config: Path
-    plant: str
-    law: str
-    rate_hz: float
-    frames_in_trace: int
-    ticks_in_trace: int
-    rig_frames_in_trace: int
-    inputs_in_trace: int
-    ticks_compared: int
-    frames_compared: int
-    frames_identical: int
-    inputs_fed: int
-    divergences: list[RigDivergence]
-    notes: list[str] = field(default_factory=list)
-    all_divergences: bool = False
-
-    @property
-    def identical(self) -> bool:
-        """The rig produced every recorded rig frame, byte for byte, and nothing else."""
-        return not self.divergences
-
-    @property
-    def exit_code(self) -> int:
-        """0 identical, 1 diverged."""
-        return 1 if self.divergences else 0
-
-    def time_of(self, tick: int) -> float | None:
-        """Nominal time of *tick* (s)."""
-        return None if tick < 0 else tick / self.rate_hz
 
 
 class _Capture(can.BusABC):
@@ -254,13 +196,14 @@ def replay_rig(
     faults = [parse_fault(s) for s in resolved.run.faults]
     rig_out = _Capture()
     rig_tx: can.BusABC = rig_out
-    if any(f.side == "rig" for f in faults):  # the seeds of canrig run's injectors (tools/run/session.py)
-        rig_tx = FaultyBus(rig_out, [f for f in faults if f.side == "rig"], seed=2 * setup.seed + 1, period_s=period)
+    seeds = run_seeds(resolved.run.seed)  # the seeds of canrig run's injectors
+    if any(f.side == "rig" for f in faults):
+        rig_tx = FaultyBus(rig_out, [f for f in faults if f.side == "rig"], seed=seeds.rig_faults, period_s=period)
     ctrl_out = _Capture()
     ctrl_tx: can.BusABC = ctrl_out
     if any(f.side == "ctrl" for f in faults):
         ctrl_tx = FaultyBus(
-            ctrl_out, [f for f in faults if f.side == "ctrl"], seed=2 * resolved.run.seed + 2, period_s=period
+            ctrl_out, [f for f in faults if f.side == "ctrl"], seed=seeds.ctrl_faults, period_s=period
         )
 
     state = {"tick": -1}

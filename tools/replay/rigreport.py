@@ -1,4 +1,6 @@
-"""The rig replay's report (``canrig replay --rig``), as text for a person and as JSON for a script.
+"""The rig replay's report (``canrig replay --rig``): its types (:class:`RigReplayReport`, one
+:class:`RigDivergence` per place the rig differs), and the report as text for a person and as JSON
+for a script. :mod:`canrig.tools.replay.rig` fills it.
 
 The same layout as ``canrig replay``'s (:mod:`canrig.tools.replay.report`): the first divergence
 with its tick and time, the recorded and produced frames with their signals and where the recorded
@@ -7,16 +9,74 @@ one is in the trace, then the signals that differ with both values.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import can
 
 from canrig.tools.replay.frames import decode_signals, frame_text, message_name, signals_text
+from canrig.tools.trace.reader import TraceFrame
 
-if TYPE_CHECKING:
-    from canrig.tools.replay.rig import RigDivergence, RigReplayReport
+__all__ = ["RigDivergence", "RigReplayReport", "format_rig_report", "rig_report_json"]
 
-__all__ = ["format_rig_report", "rig_report_json"]
+@dataclass
+class RigDivergence:
+    """One place where the replayed rig differs from the recorded one.
+
+    :ivar kind: ``changed`` (same place, other bytes), ``missing`` (recorded, not produced),
+        ``extra`` (produced, not recorded).
+    :ivar tick: the tick of the recorded frame (``changed``/``missing``) or of the controller frame
+        the rig was answering (``extra``); -1 before the first SYNC.
+    :ivar expected: the recorded rig frame (``None`` for ``extra``).
+    :ivar produced: the frame the replayed rig sent (``None`` for ``missing``).
+    :ivar signals: ``(signal, recorded, produced)`` of every signal that differs (``changed``).
+    :ivar count: frames this entry stands for (``missing`` at the end of the replay).
+    """
+
+    kind: str
+    tick: int
+    expected: TraceFrame | None
+    produced: can.Message | None
+    signals: list[tuple[str, Any, Any]] = field(default_factory=list)
+    count: int = 1
+
+
+@dataclass
+class RigReplayReport:
+    """Everything :func:`canrig.tools.replay.rig.replay_rig` found."""
+
+    trace: Path
+    config: Path
+    plant: str
+    law: str
+    rate_hz: float
+    frames_in_trace: int
+    ticks_in_trace: int
+    rig_frames_in_trace: int
+    inputs_in_trace: int
+    ticks_compared: int
+    frames_compared: int
+    frames_identical: int
+    inputs_fed: int
+    divergences: list[RigDivergence]
+    notes: list[str] = field(default_factory=list)
+    all_divergences: bool = False
+
+    @property
+    def identical(self) -> bool:
+        """The rig produced every recorded rig frame, byte for byte, and nothing else."""
+        return not self.divergences
+
+    @property
+    def exit_code(self) -> int:
+        """0 identical, 1 diverged."""
+        return 1 if self.divergences else 0
+
+    def time_of(self, tick: int) -> float | None:
+        """Nominal time of *tick* (s)."""
+        return None if tick < 0 else tick / self.rate_hz
+
 
 _KIND = {"changed": "differs", "missing": "recorded, not produced", "extra": "produced, not recorded"}
 

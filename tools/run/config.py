@@ -21,7 +21,7 @@ from canrig.rig_sim.config import RigSetup, rig_setup_from_doc
 from canrig.runtime.configfile import ConfigError, ParamError, bind, locate, read_toml, require, to_table
 from canrig.runtime.faultbus import parse_fault
 
-__all__ = ["BUSES", "MODES", "Resolved", "RunParams", "resolve", "write_config"]
+__all__ = ["BUSES", "MODES", "Resolved", "RunParams", "resolve", "resolve_doc", "write_config"]
 
 #: ``lockstep``: SYNC k+1 as soon as command k is out; ``realtime``: SYNC k at t0 + k period.
 MODES = ("lockstep", "realtime")
@@ -144,6 +144,21 @@ def resolve(config_file: str | Path | None = None, overrides: dict[str, Any] | N
     source = None
     if config_file is not None:
         doc, source = read_toml(config_file)
+    return _resolve(doc, overrides, config_file, source)
+
+
+def resolve_doc(doc: dict[str, Any], overrides: dict[str, Any] | None = None) -> Resolved:
+    """:func:`resolve` for a document already read (``config.toml``'s tables as dicts, e.g. a
+    sweep's run); *doc* is not changed.
+
+    :raises ConfigError: naming the key of the first invalid entry.
+    """
+    return _resolve(doc, overrides, None, None)
+
+
+def _resolve(
+    doc: dict[str, Any], overrides: dict[str, Any] | None, config_file: str | Path | None, source: Any
+) -> Resolved:
     for key in doc:
         if key not in _TOP:
             raise ConfigError(

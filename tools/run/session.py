@@ -25,25 +25,25 @@ from __future__ import annotations
 
 import json
 import os
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from canrig.firmware_py.apps.base import App
 from canrig.firmware_py.config import build_app
 from canrig.firmware_py.loop import ControlLoop, LockstepLoop, LoopResult
 from canrig.firmware_py.realtime import CONTROLLER_HOPS, RealtimeLoop
-from canrig.rig_sim.node import RigNode
-from canrig.rig_sim.service import RigService
-from canrig.runtime.faultbus import FaultyBus, parse_fault
+from canrig.runtime.faultbus import FaultyBus
 from canrig.runtime.hops import HopLog
-from canrig.runtime.rt import enter_sched_fifo, pin_cpus
+from canrig.runtime.rt import pin_cpus
 from canrig.tools.bus.specs import BusSpec
 from canrig.tools.bus.view import BusView
 from canrig.tools.run.config import Resolved, write_config
 from canrig.tools.run.folder import build_metrics, write_run_folder
+from canrig.tools.run.inproc import InprocRig
 from canrig.tools.run.interrupts import InterruptGuard
+from canrig.tools.run.lockstep import controller_bus, lockstep
 from canrig.tools.run.procs import Children, python_module
 from canrig.tools.run.samples import SampleStream
 from canrig.tools.trace.recorder import TraceRecorder, reconcile
@@ -67,54 +67,6 @@ class RunOutcome:
         if self.result.refused is not None:
             return 2
         return 1 if self.result.faulted else 0
-
-
-class _InprocRig:
-    """The rig in this process, on its own bus connection."""
-
-    def __init__(self, resolved: Resolved, spec: BusSpec, threaded: bool) -> None:
-        self.synchronous = spec.in_process
-        self.bus = spec.open()
-        self.injector: FaultyBus | None = None
-        setup = resolved.rig
-        if setup.faults:
-            self.injector = self.bus = FaultyBus(
-                self.bus, list(setup.faults), seed=2 * setup.seed + 1, period_s=setup.period_s
-            )
-        self.service = RigService(self.bus, RigNode(resolved.rig))
-        self.service.start()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        if threaded:
-            # in real time the rig thread shares the controller's SCHED_FIFO priority, as a rig process
-            # does (it blocks on the bus, never spins); without it, a busy machine starves it
-            prio = resolved.controller.realtime.sched_fifo_priority
-            self._thread = threading.Thread(target=self._serve, args=(prio,), name="rig", daemon=True)
-            self._thread.start()
-
-    def _serve(self, sched_fifo_priority: int) -> None:
-        enter_sched_fifo(sched_fifo_priority)  # this thread only; refused (not root): normal scheduling
-        self.service.serve(self._stop, 0.01)
-
-    def pump(self) -> int | None:
-        """Service the rig; on an in-process bus (synchronous delivery) return how many frames it
-        handled, so 0 tells the controller nothing more is coming; elsewhere ``None``."""
-        handled = self.service.service()
-        return handled if self.synchronous else None
-
-    def metrics(self) -> dict[str, Any]:
-        m = self.service.metrics()
-        if self.injector is not None:
-            m["faults_injected"] = dict(sorted(self.injector.injected.items()))
-        return m
-
-    def stop(self) -> None:
-        if self._thread is not None:
-            self._stop.set()
-            self._thread.join(5.0)
-        else:
-            self.service.service()
-        self.bus.shutdown()
 
 
 def _fifo_args(resolved: Resolved) -> list[str]:
@@ -249,70 +201,69 @@ def _run(
     realtime = run_p.mode == "realtime"
     children = Children()
     buses: list[Any] = []
-    inproc: _InprocRig | None = None
+    inproc: InprocRig | None = None  # in real time (a thread); in lockstep, lockstep_rig
+    lockstep_rig: InprocRig | None = None
     ctrl_injector: FaultyBus | None = None
     recorder: TraceRecorder | None = None
     view: BusView | None = None
     rig_metrics_file: Path | None = None
     result: LoopResult | None = None
     detach: Callable[[], None] | None = None
+    app: App | None = None
+    hops: HopLog | None = None
     try:
         spec = _start_bus(resolved, children, out_dir, options)
         if monitor is not None:
             detach = monitor(spec)
-        ctrl_bus = spec.open()
-        buses.append(ctrl_bus)
-        ctrl_faults = [f for f in map(parse_fault, run_p.faults) if f.side == "ctrl"]
-        if ctrl_faults:
-            ctrl_injector = ctrl_bus = FaultyBus(
-                ctrl_bus, ctrl_faults, seed=2 * run_p.seed + 2, period_s=run_p.period_s
-            )
-            buses[-1] = ctrl_bus
-        app = build_app(resolved.controller)
         recorder = TraceRecorder(trace_file, deferred=realtime, sim_period_s=None if realtime else run_p.period_s)
-        idle = None
-        if run_p.rig == "inproc":
-            inproc = _InprocRig(resolved, spec, threaded=realtime)
-            if not realtime:
-                pump = inproc.pump
-
-                def pump_and_checkpoint() -> int | None:
-                    handled = pump()
-                    guard.checkpoint()
-                    return handled
-
-                idle = pump_and_checkpoint
-        elif run_p.rig == "process":
-            rig_metrics_file = _start_rig_process(resolved, children, spec, out_dir, options)
-        else:  # a rig canrig did not start: its counters are what the bus shows (tools/bus/view.py)
-            view = BusView(recorder, run_p.period_s)
-        common: dict[str, Any] = dict(
-            rate_hz=run_p.rate_hz,
-            ticks=run_p.ticks,
-            params=resolved.controller.controller,
-            boot="reset" if run_p.rig == "none" else "wait",
-            sink=view if view is not None else recorder,
-            idle=idle,
-            progress=progress,
-            checkpoint=guard.checkpoint,
-            should_abort=children.dead if children.started else None,
-            bringup=resolved.controller.bringup,
-            samples=SampleStream(out_dir / ".samples.f64", app.columns),
-        )
-        loop: ControlLoop
-        hops: HopLog | None = None
-        if realtime:
-            if options.cpus.get("controller"):
-                refused = pin_cpus(options.cpus["controller"])
-                if refused:
-                    raise OSError(refused)
-            if options.hops:
-                hops = HopLog("controller", CONTROLLER_HOPS)
-            loop = RealtimeLoop(ctrl_bus, app, realtime=resolved.controller.realtime, hops=hops, **common)
+        if not realtime and run_p.rig == "inproc":  # the one lockstep wiring (tools/run/lockstep.py)
+            with lockstep(
+                resolved,
+                spec,
+                sink=recorder,
+                samples_to=out_dir / ".samples.f64",
+                progress=progress,
+                checkpoint=guard.checkpoint,
+                should_abort=children.dead if children.started else None,  # a bus server
+            ) as wired:
+                app, lockstep_rig, ctrl_injector = wired.app, wired.rig, wired.ctrl_injector
+                result = wired.run()
+                guard.hold()
         else:
-            loop = LockstepLoop(ctrl_bus, app, **common)
-        result = loop.run()
-        guard.hold()
+            ctrl_bus, ctrl_injector = controller_bus(spec, run_p)
+            buses.append(ctrl_bus)
+            app = build_app(resolved.controller)
+            if run_p.rig == "inproc":
+                inproc = InprocRig(resolved, spec, threaded=True)
+            elif run_p.rig == "process":
+                rig_metrics_file = _start_rig_process(resolved, children, spec, out_dir, options)
+            else:  # a rig canrig did not start: its counters are what the bus shows (tools/bus/view.py)
+                view = BusView(recorder, run_p.period_s)
+            common: dict[str, Any] = dict(
+                rate_hz=run_p.rate_hz,
+                ticks=run_p.ticks,
+                params=resolved.controller.controller,
+                boot="reset" if run_p.rig == "none" else "wait",
+                sink=view if view is not None else recorder,
+                progress=progress,
+                checkpoint=guard.checkpoint,
+                should_abort=children.dead if children.started else None,
+                bringup=resolved.controller.bringup,
+                samples=SampleStream(out_dir / ".samples.f64", app.columns),
+            )
+            loop: ControlLoop
+            if realtime:
+                if options.cpus.get("controller"):
+                    refused = pin_cpus(options.cpus["controller"])
+                    if refused:
+                        raise OSError(refused)
+                if options.hops:
+                    hops = HopLog("controller", CONTROLLER_HOPS)
+                loop = RealtimeLoop(ctrl_bus, app, realtime=resolved.controller.realtime, hops=hops, **common)
+            else:
+                loop = LockstepLoop(ctrl_bus, app, **common)
+            result = loop.run()
+            guard.hold()
         if hops is not None:
             hops.write(out_dir / HOP_FILES["controller"])
     finally:
@@ -327,7 +278,9 @@ def _run(
             detach()
         children.stop_all()
     rig_metrics: dict[str, Any] | None
-    if inproc is not None:
+    if lockstep_rig is not None:
+        rig_metrics = lockstep_rig.metrics()
+    elif inproc is not None:
         rig_metrics = inproc.metrics()
     elif view is not None:
         rig_metrics = view.metrics()

@@ -1,7 +1,9 @@
 """One run of a sweep: the drawn rig, each law, the numbers that go into ``runs.csv``.
 
-A run is ``canrig run`` without the run folder: the real firmware loop (:class:`LockstepLoop`)
-against the in-process rig over canrig's ``direct`` bus, real frames through the real codec, the
+A run is ``canrig run`` without the run folder, wired as ``canrig run`` wires a lockstep run
+(:func:`canrig.tools.run.lockstep.lockstep`: the bring-up with ``[run] profile`` and
+``[controller.drive]``, ``[run] faults``): the real firmware loop against the in-process rig over
+canrig's ``direct`` bus, real frames through the real codec, the
 samples kept in memory (a few thousand rows), no trace file. Every law of the sweep runs on the
 same drawn plant (a paired comparison). Pure function of its arguments: any worker, same result.
 """
@@ -12,12 +14,8 @@ import copy
 import math
 from typing import Any
 
-from canrig.firmware_py.config import build_app, controller_setup_from_doc
-from canrig.firmware_py.loop import LockstepLoop
-from canrig.rig_sim.config import rig_setup_from_doc
-from canrig.rig_sim.node import RigNode
-from canrig.rig_sim.service import RigService
-from canrig.tools.bus.specs import BusSpec
+from canrig.tools.run.config import resolve_doc
+from canrig.tools.run.lockstep import lockstep
 from canrig.tools.run.metrics import joint_metrics
 from canrig.tools.sweep.draw import DISTRIBUTIONS, draw, link_frequency_rad_s, run_seed
 
@@ -43,24 +41,14 @@ RESULT_KEYS = (
 def run_one(doc: dict[str, Any]) -> dict[str, Any]:
     """Run the complete configuration document *doc* (``canrig run``'s ``config.toml``) in
     lockstep; return :data:`RESULT_KEYS` for its one joint (the SEA link, or the arm's joint 1 and
-    2 as ``..._1``/``..._2``)."""
-    rig_setup = rig_setup_from_doc(doc)
-    ctrl = controller_setup_from_doc(doc)
-    run = doc["run"]
-    ticks = max(1, round(float(run["duration_s"]) * float(run["rate_hz"])))
-    spec = BusSpec.direct()
-    ctrl_bus, rig_bus = spec.open(), spec.open()
-    try:
-        app = build_app(ctrl)
-        rig = RigService(rig_bus, RigNode(rig_setup))
-        rig.start()
-        loop = LockstepLoop(
-            ctrl_bus, app, rate_hz=float(run["rate_hz"]), ticks=ticks, params=ctrl.controller, idle=rig.service
-        )
-        res = loop.run()
-    finally:
-        ctrl_bus.shutdown()
-        rig_bus.shutdown()
+    2 as ``..._1``/``..._2``).
+
+    :raises canrig.runtime.configfile.ConfigError: *doc* is not a valid configuration.
+    """
+    resolved = resolve_doc(doc)
+    with lockstep(resolved) as wired:  # bring-up settings and faults as canrig run has them
+        app = wired.app
+        res = wired.run()
     out: dict[str, Any] = {"completed": int(not res.faulted and not res.interrupted)}
     out["fault"] = res.faults[0].reason.value if res.faults else ("refused" if res.refused else "")
     cols = {c: i for i, c in enumerate(res.columns)}

@@ -44,7 +44,7 @@ import can
 from canrig.dbc.codec import get_codec
 from canrig.tools.trace.candump_batch import _DIGITS3, CandumpBatch, _TimeText
 from canrig.tools.trace.files import TRACE_FORMATS, digest_frames, frame_digest_bytes, reconcile, trace_format
-from canrig.tools.trace.writer import WriterProcess, encode_batch
+from canrig.tools.trace.stream import WriterProcess, encode_batch
 
 __all__ = ["TRACE_FORMATS", "TraceRecorder", "digest_frames", "frame_digest_bytes", "reconcile", "trace_format"]
 
@@ -76,7 +76,7 @@ class TraceRecorder:
         at a time, share the CPUs already).
     :raises ValueError: for a suffix that is not a trace format (see :func:`trace_format`).
     :raises OSError: the file cannot be opened for writing.
-    :raises canrig.tools.trace.writer.TraceWriterError: (from a write or :meth:`close`) the writer
+    :raises canrig.tools.trace.stream.TraceWriterError: (from a write or :meth:`close`) the writer
         process failed or wrote other frames than this recorder saw.
 
     Per frame, :meth:`on_frame` only queues the frame (and, in wall-time mode, reads the clock);
