@@ -97,3 +97,22 @@ def test_the_arm_sweeps_too(tmp_path):
     out = run_sweep(tmp_path, plant="arm2", laws=("atan",), runs=2, seed=0, workers=1, duration_s=1.0)
     assert out.rows[0]["completed"] == 1 and "residual_deg_1" in out.rows[0] and "base_inertia_kg_m2" in out.rows[0]
     assert (tmp_path / "sweep.png").exists()
+
+
+def test_a_sweep_run_honours_run_profile_and_controller_drive(tmp_path):
+    """A sweep's run is ``canrig run``'s lockstep run: the bring-up of ``[run] profile`` and
+    ``[controller.drive]`` (here a CiA 402 drive rated 80 Nm, so 1 per mille of torque is 0.08 Nm
+    and the commands are quantised eight times coarser) reaches it, as it reaches ``canrig run``."""
+    from canrig.tools.run import session
+    from canrig.tools.sweep.runner import run_one
+
+    cfg = tmp_path / "cia402.toml"
+    cfg.write_text('[run]\nprofile = "cia402"\n\n[controller.drive]\nrated_torque_mnm = 80000\n')
+    flags = {"plant": "sea", "law": "rise-fir", "duration_s": 1.7}
+    cia402 = resolve(cfg, flags)
+    swept = run_one(cia402.doc)
+    ran = session.run(cia402, tmp_path / "run").metrics["joints"][0]
+    assert swept["completed"] == 1
+    assert (swept["peak_torque_nm"], swept["settling_time_s"]) == (ran["peak_torque_nm"], ran["settling_time_s"])
+    default = run_one(resolve(None, flags).doc)
+    assert default["peak_torque_nm"] != swept["peak_torque_nm"]

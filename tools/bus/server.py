@@ -17,14 +17,21 @@ import sys
 import threading
 from pathlib import Path
 
-__all__ = ["RELAYS", "main"]
+__all__ = ["RELAYS", "add_arguments", "main", "run"]
 
 #: ``hub``: canrig's relay; ``can-remote``: python-can-remote's RemoteServer.
 RELAYS = ("hub", "can-remote")
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m canrig.tools.bus.server``: parse *argv* and serve until SIGINT/SIGTERM; exit status 0."""
     p = argparse.ArgumentParser(prog="python -m canrig.tools.bus.server", description=__doc__.split("\n\n")[1])
+    add_arguments(p)
+    return run(p.parse_args(argv))
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags of ``canrig busserver`` (and of ``python -m canrig.tools.bus.server``)."""
     p.add_argument("--port", type=int, default=0, help="TCP port on 127.0.0.1 (default 0: any free port)")
     p.add_argument("--channel", default="canrig", help="name of the virtual channel served (can-remote)")
     p.add_argument(
@@ -44,7 +51,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--hops", type=Path, metavar="FILE", help="(hub) mark each tick's SYNC and feedback frame; write them here"
     )
-    args = p.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Serve the bus of parsed *args* until SIGINT/SIGTERM (the URL first, on standard output)."""
     from canrig.runtime.rt import enter_sched_fifo, pin_cpus, quiet_gc
 
     for refused in (enter_sched_fifo(args.sched_fifo), pin_cpus(args.cpu)):

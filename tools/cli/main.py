@@ -11,11 +11,43 @@ import logging
 import sys
 
 from canrig.runtime.errors import CanrigError
-from canrig.tools.cli import bench, demo, drive, hops, identify, monitor, replay, report, rig, run, sweep
+from canrig.tools.cli import (
+    bench,
+    busserver,
+    demo,
+    drive,
+    faultmatrix,
+    hops,
+    identify,
+    memwatch,
+    monitor,
+    replay,
+    report,
+    rig,
+    run,
+    stallprobe,
+    sweep,
+)
 
 __all__ = ["build_parser", "main"]
 
-SUBCOMMANDS = (run, rig, drive, demo, report, replay, bench, identify, monitor, hops, sweep)
+SUBCOMMANDS = (
+    run,
+    rig,
+    drive,
+    demo,
+    report,
+    replay,
+    bench,
+    identify,
+    monitor,
+    hops,
+    sweep,
+    faultmatrix,
+    stallprobe,
+    busserver,
+    memwatch,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

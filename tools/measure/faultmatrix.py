@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CASES", "Case", "main", "run_case"]
+__all__ = ["CASES", "Case", "add_arguments", "main", "run", "run_case"]
 
 Metrics = dict[str, Any]
 
@@ -130,18 +130,36 @@ def run_case(case: Case, out_dir: Path, duration_s: float = 2.0, seed: int = 1) 
     }
 
 
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags of ``canrig faultmatrix`` (and of ``python -m canrig.tools.faultmatrix``)."""
+    p.add_argument("--duration", type=float, default=2.0, metavar="S", help="seconds per run (default 2)")
+    p.add_argument("--seed", type=int, default=1, metavar="N", help="seed of the injectors (default 1)")
+    p.add_argument(
+        "--fault",
+        action="append",
+        metavar="SPEC",
+        choices=[c.spec for c in CASES],
+        help="run only this case of the matrix (repeatable; default: every case)",
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
+    """``python -m canrig.tools.measure.faultmatrix``: parse *argv* and run the matrix."""
     p = argparse.ArgumentParser(prog="python -m canrig.tools.measure.faultmatrix", description=__doc__.split("\n\n")[0])
-    p.add_argument("--duration", type=float, default=2.0, help="seconds per run (default 2)")
-    p.add_argument("--seed", type=int, default=1, help="seed of the injectors (default 1)")
-    args = p.parse_args(argv)
+    add_arguments(p)
+    return run(p.parse_args(argv))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the cases of parsed *args*, print the table; 0 if every case ended as expected, else 1."""
+    cases = [c for c in CASES if not args.fault or c.spec in args.fault]
     print(
         "| fault | expected | outcome | detection (ticks) | frames affected | counted | by | peak torque / limit (Nm) |"
     )
     print("|---|---|---|---|---|---|---|---|")
     ok = True
     with tempfile.TemporaryDirectory() as tmp:
-        for i, case in enumerate(CASES):
+        for i, case in enumerate(cases):
             r = run_case(case, Path(tmp) / str(i), args.duration, args.seed)
             ok &= r["outcome"] == r["expected"]
             det = "-" if r["detection_ticks"] is None else f"{r['detection_ticks']:g}"

@@ -14,7 +14,7 @@ import subprocess
 import sys
 import time
 
-__all__ = ["main"]
+__all__ = ["main", "watch"]
 
 
 def _children(pid: int) -> list[int]:
@@ -46,12 +46,22 @@ def _status(pid: int) -> tuple[str, int] | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m canrig.tools.measure.memwatch -- COMMAND...``; returns the command's exit status
+    (2 without a command)."""
     args = list(sys.argv[1:] if argv is None else argv)
     if args[:1] == ["--"]:
         args = args[1:]
     if not args:
         print("usage: python -m canrig.tools.measure.memwatch -- COMMAND [ARGS...]", file=sys.stderr)
         return 2
+    return watch(args)
+
+
+def watch(args: list[str]) -> int:
+    """Run the command *args* (program and arguments), print the peaks; returns its exit status.
+
+    :raises OSError: the command cannot be started.
+    """
     proc = subprocess.Popen(args)
     peaks: dict[int, tuple[str, int]] = {}
     while proc.poll() is None:

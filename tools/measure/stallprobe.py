@@ -16,7 +16,7 @@ import sys
 import time
 from multiprocessing import get_context
 
-__all__ = ["main", "probe"]
+__all__ = ["add_arguments", "main", "probe", "run"]
 
 
 def probe(cpu: int, duration_s: float, threshold_s: float = 1e-3, priority: int = 40) -> list[float]:
@@ -44,10 +44,20 @@ def _steal_ms() -> float:
     return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else float("nan")
 
 
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags of ``canrig stallprobe`` (and of ``python -m canrig.tools.stallprobe``)."""
+    p.add_argument("--duration", type=float, default=30.0, metavar="S", help="how long, per CPU (default 30 s)")
+
+
 def main(argv: list[str] | None = None) -> int:
+    """``python -m canrig.tools.measure.stallprobe``: parse *argv* and probe; exit status 0."""
     p = argparse.ArgumentParser(prog="python -m canrig.tools.measure.stallprobe", description=__doc__.split("\n\n")[1])
-    p.add_argument("--duration", type=float, default=30.0, metavar="S", help="how long (default 30 s)")
-    args = p.parse_args(argv)
+    add_arguments(p)
+    return run(p.parse_args(argv))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Probe every CPU this process may use for ``args.duration`` s and print the gaps; returns 0."""
     cpus = sorted(os.sched_getaffinity(0))
     steal0 = _steal_ms()
     with get_context("fork").Pool(len(cpus)) as pool:

@@ -1,4 +1,5 @@
-"""What a trace file is and how to check one: the formats a run records (by suffix), the
+"""What a trace file is and how to check one: the format a run records a file in (by its suffix,
+from the registry :mod:`canrig.tools.trace.formats`), the
 ``trace_digest`` of a sequence of frames, and the reconciliation of recorded against sent counts.
 (:mod:`canrig.tools.trace.recorder` re-exports all of it.)"""
 
@@ -11,29 +12,22 @@ from typing import Any
 
 import can
 
+from canrig.tools.trace.formats import FORMATS, TRACE_FORMATS, split_suffix
+
 __all__ = ["TRACE_FORMATS", "digest_frames", "frame_digest_bytes", "reconcile", "trace_format"]
 
-#: Trace formats a run can record, by suffix (python-can's writers, chosen by :func:`can.Logger`).
-TRACE_FORMATS: dict[str, str] = {
-    ".log": "candump log (python-can CanutilsLogWriter)",
-    ".asc": "Vector ASC",
-    ".blf": "Vector BLF (compressed binary)",
-    ".csv": "python-can CSV",
-}
-
-
 def trace_format(path: str | Path) -> str:
-    """The format suffix of trace file *path*: one of :data:`TRACE_FORMATS`, ``.gz`` appended for a
-    compressed text format (``.log.gz``, ``.asc.gz``, ``.csv.gz``).
+    """The format suffix of trace file *path*: one a run can record (:data:`TRACE_FORMATS`), ``.gz``
+    appended for a compressed text format (``.log.gz``, ``.asc.gz``, ``.csv.gz``).
 
     :raises ValueError: for any other suffix (the message lists the valid ones).
     """
-    suffixes = [s.lower() for s in Path(path).suffixes]
-    compressed = bool(suffixes) and suffixes[-1] == ".gz"
-    base = (suffixes[-2] if len(suffixes) >= 2 else "") if compressed else (suffixes[-1] if suffixes else "")
-    if base in TRACE_FORMATS and not (compressed and base == ".blf"):
+    base, compressed = split_suffix(path)
+    fmt = FORMATS.get(base)
+    if fmt is not None and fmt.writable and (fmt.text or not compressed):
         return base + (".gz" if compressed else "")
-    valid = ", ".join([*list(TRACE_FORMATS), ".log.gz", ".asc.gz", ".csv.gz"])
+    gz = [s + ".gz" for s, f in FORMATS.items() if f.writable and f.text]
+    valid = ", ".join([*TRACE_FORMATS, *gz])
     raise ValueError(
         f"trace file {str(path)!r}: unknown format {''.join(Path(path).suffixes) or '(no suffix)'!r} (valid: {valid})"
     )

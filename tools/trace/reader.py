@@ -27,12 +27,12 @@ from typing import TextIO
 import can
 
 from canrig.runtime.errors import CanrigError
+from canrig.tools.trace.formats import READABLE_SUFFIXES, split_suffix
 
 __all__ = ["READABLE_SUFFIXES", "TraceError", "TraceFrame", "read_trace", "read_trace_head"]
 
-#: Suffixes :func:`read_trace` understands (``.gz`` may follow every text format).
-READABLE_SUFFIXES = (".log", ".asc", ".csv", ".trc", ".blf")
-_TEXT = (".log", ".asc", ".csv", ".trc")
+#: python-can's readers of the text formats other than candump (read here, line by line)
+_TEXT_READERS = {".asc": can.ASCReader, ".csv": can.CSVReader, ".trc": can.TRCReader}
 _FD_LENGTHS = frozenset((0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64))
 _CAN_ERR_FLAG = 0x20000000
 _LINE = re.compile(r"^\((?P<ts>[^()\s]*)\)\s+(?P<ch>\S+)\s+(?P<frame>\S+)(?:\s+(?P<dir>[TtRr]))?$")
@@ -71,13 +71,6 @@ class TraceFrame:
     def marked_tx(self) -> bool | None:
         """The trace's own direction mark (``T`` = sent by the recording node), if it has one."""
         return None if self.msg.is_rx is None else not self.msg.is_rx
-
-
-def _suffix(path: Path) -> tuple[str, bool]:
-    suffixes = [s.lower() for s in path.suffixes]
-    if suffixes and suffixes[-1] == ".gz":
-        return (suffixes[-2] if len(suffixes) >= 2 else ""), True
-    return (suffixes[-1] if suffixes else ""), False
 
 
 def _open_text(path: Path, compressed: bool) -> TextIO:
@@ -245,7 +238,7 @@ def _python_can(path: Path, suffix: str, compressed: bool) -> Iterator[TraceFram
             )
     else:
         counter = _CountingLines(_open_text(path, compressed))
-        cls = {".asc": can.ASCReader, ".csv": can.CSVReader, ".trc": can.TRCReader}[suffix]
+        cls = _TEXT_READERS[suffix]
         reader, unit = cls(counter), "line"
     n = 0
     try:
@@ -277,7 +270,7 @@ def read_trace(path: str | Path, *, allow_empty: bool = False) -> list[TraceFram
         a frame; the error names the file, the line (frame number for ``.blf``) and what was wrong.
     """
     path = Path(path)
-    suffix, compressed = _suffix(path)
+    suffix, compressed = split_suffix(path)
     if suffix not in READABLE_SUFFIXES:
         raise TraceError(
             path,
@@ -305,7 +298,7 @@ def read_trace_head(path: str | Path) -> TraceFrame:
     :raises TraceError: as :func:`read_trace`, for what comes before the first frame.
     """
     path = Path(path)
-    suffix, compressed = _suffix(path)
+    suffix, compressed = split_suffix(path)
     if suffix not in READABLE_SUFFIXES or not path.is_file():
         raise TraceError(path, None, "not a trace")
     frames = _candump(path, compressed) if suffix == ".log" else _python_can(path, suffix, compressed)
