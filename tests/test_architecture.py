@@ -211,7 +211,7 @@ def test_the_circle_finder_finds_a_circle():
 def test_no_import_circle():
     circles = import_circles(import_graph())
     assert [sorted(c) for c in circles if c not in KNOWN_CIRCLES] == []
-    assert KNOWN_CIRCLES <= set(circles), "a known circle was cut: remove it from KNOWN_CIRCLES"
+    assert set(circles) >= KNOWN_CIRCLES, "a known circle was cut: remove it from KNOWN_CIRCLES"
 
 
 def test_tools_subpackages_import_only_below_them():

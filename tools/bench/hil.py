@@ -2,8 +2,10 @@
 
 ``python -m canrig.tools.bench.hil [--rates 250,500,1000] [--profiles canrig,cia402] [--duration 3]
 [--kill]``: for each rate and profile, start a python-can-remote server and a fresh ``canrig rig``
-with no flags (it takes every setting from the controller's bring-up), run ``canrig run --rig none
---mode realtime`` against it, then the same experiment in lockstep with the rig in-process, and
+with no flags (it takes every setting from the controller's bring-up; the bench's harness
+:class:`canrig.tools.measure.hil.StandaloneRig`, which the HIL tests and golden traces use too),
+run ``canrig run --rig none --mode realtime`` against it (:func:`canrig.tools.measure.hil.hil_run`),
+then the same experiment in lockstep with the rig in-process, and
 print settling time and residual vibration of both, the deadline misses and the lateness. With
 ``--kill`` it also kills the controller (SIGKILL) mid-run and prints the rig's
 ``periods_to_zero_torque``. Every process it starts is stopped by its PID. Timing depends on the
@@ -23,59 +25,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-PY = sys.executable
+from canrig.tools.measure.hil import StandaloneRig, hil_run
+from canrig.tools.run.procs import python_module
+
+#: The bench's processes (bus server, rig) run under SCHED_FIFO at this priority where allowed.
+_FIFO = 10
 
 
 def _canrig(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([PY, "-m", "canrig.tools.cli.main", *args], capture_output=True, text=True, check=False)
-
-
-class _Standalone:
-    """A bus server and a flagless rig process, stopped on exit."""
-
-    def __init__(self, out: Path) -> None:
-        self.server = subprocess.Popen(
-            [PY, "-m", "canrig.tools.bus.server", "--sched-fifo", "10"],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.DEVNULL,
-        )
-        assert self.server.stdout is not None
-        self.url = self.server.stdout.readline().decode().strip()
-        self.rig = subprocess.Popen(
-            [
-                PY,
-                "-m",
-                "canrig.tools.cli.main",
-                "rig",
-                "--sched-fifo",
-                "10",
-                "--out",
-                str(out),
-                "-i",
-                "remote",
-                "-c",
-                self.url,
-            ],
-            stderr=subprocess.DEVNULL,
-        )
-        deadline = time.monotonic() + 60
-        while _canrig("drive", "read", "0x1000", "-i", "remote", "-c", self.url).returncode != 0:
-            if time.monotonic() > deadline:
-                raise RuntimeError("the rig did not answer within 60 s")
-            time.sleep(0.2)
-
-    def __enter__(self) -> _Standalone:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for proc, sig in ((self.rig, signal.SIGINT), (self.server, signal.SIGTERM)):
-            if proc.poll() is None:
-                proc.send_signal(sig)
-                try:
-                    proc.wait(10)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()
+    return subprocess.run(python_module("canrig.tools.cli.main", *args), capture_output=True, text=True, check=False)
 
 
 def _figures(folder: Path) -> dict[str, Any]:
@@ -106,17 +64,14 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     root = args.out or Path(tempfile.mkdtemp(prefix="canrig-hil-"))
     print(f"run folders under {root}")
+    dur = float(args.duration)
     for rate in args.rates.split(","):
         for profile in args.profiles.split(","):
             rt, ls = root / f"rt-{profile}-{rate}", root / f"ls-{profile}-{rate}"
-            with _Standalone(root / f"rig-{profile}-{rate}") as rig:
-                _canrig(
-                    "run", "--rig", "none", "--mode", "realtime", "--rate", rate, "--profile", profile,
-                    "--duration", args.duration, "--out", str(rt), "--quiet", "-i", "remote", "-c", rig.url,
-                )  # fmt: skip
-            _canrig(
-                "run", "--rate", rate, "--profile", profile, "--duration", args.duration, "--out", str(ls), "--quiet"
-            )
+            overrides = {"mode": "realtime", "rate_hz": float(rate), "profile": profile, "duration_s": dur}
+            hil_run(overrides, rt, rig_sched_fifo=_FIFO)  # the standalone rig's logs go into rt too
+            lockstep = ("--rate", rate, "--profile", profile, "--duration", args.duration, "--out", str(ls))
+            _canrig("run", *lockstep, "--quiet")
             a, b = _figures(rt), _figures(ls)
             print(
                 f"{rate:>5} Hz {profile:<7} realtime: settling {a['settling_s']} s, residual {_deg(a)}, "
@@ -131,14 +86,15 @@ def main(argv: list[str] | None = None) -> int:
 
 def _kill(folder: Path, rate: str, profile: str) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    with _Standalone(folder / "rig") as rig, open(folder / "controller.log", "wb") as log:
-        ctrl = subprocess.Popen(
-            [
-                PY, "-m", "canrig.firmware_py", "--mode", "realtime", "--rate", rate, "--profile", profile,
+    with StandaloneRig(folder, sched_fifo=_FIFO) as rig:
+        ctrl = rig.start(
+            "controller",
+            python_module(
+                "canrig.firmware_py", "--mode", "realtime", "--rate", rate, "--profile", profile,
                 "--duration", "30", "-i", "remote", "-c", rig.url,
-            ],
-            stdout=subprocess.DEVNULL, stderr=log,
-        )  # fmt: skip
+            ),
+            folder / "controller.log",
+        ).proc  # fmt: skip
         import can
 
         with can.Bus(interface="remote", channel=rig.url) as bus:  # wait for a second of SYNCs

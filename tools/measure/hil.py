@@ -26,10 +26,10 @@ import can
 from canrig.dbc.canopen import NmtState
 from canrig.dbc.codec import get_codec
 from canrig.tools.run.config import resolve
-from canrig.tools.run.procs import Children, python_module
+from canrig.tools.run.procs import ChildProcess, Children, python_module
 from canrig.tools.run.session import RunOutcome, run
 
-__all__ = ["HilOutcome", "hil_run"]
+__all__ = ["HilOutcome", "StandaloneRig", "hil_run"]
 
 
 @dataclass
@@ -87,6 +87,66 @@ def _wait_idle(pids: list[int], timeout_s: float, quiet_s: float = 0.5) -> None:
             last, since = now, time.monotonic()
 
 
+class StandaloneRig:
+    """The bench's other nodes: a python-can-remote server (``python -m canrig.tools.bus.server``)
+    and a standalone, flagless rig on it (``canrig rig`` with its bus from python-can's
+    configuration in its environment, no rate), up once its drives' boot-up heartbeats were seen.
+    Used as a context manager; every process it started (:meth:`start` too) is stopped by its PID
+    when it closes. The HIL runs of the tests and the golden traces (:func:`hil_run`) and the
+    HIL bench (``python -m canrig.tools.bench.hil``) both stand on it.
+
+    :param out_dir: the processes' logs (``busserver.log``, ``rig.log``) and the rig's
+        ``rig/rig-metrics.json`` go here.
+    :param plant: the plant the rig simulates.
+    :param sched_fifo: the server's and the rig's SCHED_FIFO priority (0: none).
+    :param timeout_s: how long each of them may take to come up.
+    :raises RuntimeError: a process did not come up (nothing is left running).
+    """
+
+    def __init__(self, out_dir: Path, *, plant: str = "sea", sched_fifo: int = 0, timeout_s: float = 60.0) -> None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        self.out_dir = out_dir
+        self.children = Children()
+        fifo = ["--sched-fifo", str(sched_fifo)] if sched_fifo else []
+        try:
+            server = self.children.start(
+                "bus server",
+                python_module("canrig.tools.bus.server", *fifo),
+                out_dir / "busserver.log",
+                capture_stdout=True,
+            )
+            #: the bus's URL (``interface="remote"``, ``channel=url``)
+            self.url = server.readline(timeout_s=timeout_s)
+            # no bus flags (python-can's configuration) and no rate: the controller configures the
+            # drive's cycle period over SDO; the plant only when it is not the default one
+            args = [*([] if plant == "sea" else ["--plant", plant]), "--out", str(out_dir / "rig"), *fifo]
+            self.children.start(
+                "rig",
+                python_module("canrig.tools.cli.main", "rig", *args),
+                out_dir / "rig.log",
+                env={"CAN_INTERFACE": "remote", "CAN_CHANNEL": self.url},
+            )
+            _wait_for_boot(self.url, (1, 2) if plant == "arm2" else (1,), timeout_s)
+        except BaseException:
+            self.close()
+            raise
+
+    def start(self, name: str, argv: list[str], log: Path, *, capture_stdout: bool = False) -> ChildProcess:
+        """Start another process of the bench (a logger, a controller), stopped with the rest."""
+        return self.children.start(name, argv, log, capture_stdout=capture_stdout)
+
+    def close(self) -> None:
+        """Stop every process of the bench, last started first (idempotent)."""
+        with contextlib.suppress(Exception):
+            self.children.stop_all()
+
+    def __enter__(self) -> StandaloneRig:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 def hil_run(
     overrides: dict[str, Any],
     out_dir: Path,
@@ -109,35 +169,17 @@ def hil_run(
         SCHED_FIFO otherwise starves them.
     :raises RuntimeError: a bench process did not come up.
     """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    children = Children()
-    fifo = ["--sched-fifo", str(rig_sched_fifo)] if rig_sched_fifo else []
-    try:
-        server = children.start(
-            "bus server",
-            python_module("canrig.tools.bus.server", *fifo),
-            out_dir / "busserver.log",
-            capture_stdout=True,
+    plant = str(overrides.get("plant", "sea"))
+    with StandaloneRig(out_dir, plant=plant, sched_fifo=rig_sched_fifo, timeout_s=timeout_s) as bench:
+        resolved = resolve(
+            None, {**overrides, "rig": "none", "bus": "external", "interface": "remote", "channel": bench.url}
         )
-        url = server.readline(timeout_s=timeout_s)
-        resolved = resolve(None, {**overrides, "rig": "none", "bus": "external", "interface": "remote", "channel": url})
-        # no bus flags (python-can's configuration) and no rate: the controller configures the
-        # drive's cycle period over SDO; the plant only when it is not the default one
-        plant = [] if resolved.run.plant == "sea" else ["--plant", resolved.run.plant]
-        rig_args = [*plant, "--out", str(out_dir / "rig")]
-        children.start(
-            "rig",
-            python_module("canrig.tools.cli.main", "rig", *rig_args, *fifo),
-            out_dir / "rig.log",
-            env={"CAN_INTERFACE": "remote", "CAN_CHANNEL": url},  # python-can's configuration: no bus flags
-        )
-        _wait_for_boot(url, (1, 2) if resolved.run.plant == "arm2" else (1,), timeout_s)
         witness = None
         logger_pids: list[int] = []
         for n, path in enumerate(logger_traces):
-            logger = children.start(
+            logger = bench.start(
                 f"can.logger {n + 1}",
-                python_module("can.logger", "-i", "remote", "-c", url, "-f", str(path)),
+                python_module("can.logger", "-i", "remote", "-c", bench.url, "-f", str(path)),
                 out_dir / f"can-logger-{n + 1}.out",
                 capture_stdout=True,
             )
@@ -145,7 +187,7 @@ def hil_run(
                 pass
             logger_pids.append(logger.pid)
         if logger_traces:
-            witness = can.Bus(interface="remote", channel=url)
+            witness = can.Bus(interface="remote", channel=bench.url)
         try:
             outcome = run(resolved, out_dir, trace_path=trace_path)
             if witness is not None:  # everything has gone round the server before the loggers stop
@@ -154,7 +196,4 @@ def hil_run(
         finally:
             if witness is not None:
                 witness.shutdown()
-    finally:
-        with contextlib.suppress(Exception):
-            children.stop_all()
     return HilOutcome(outcome, list(logger_traces))

@@ -202,9 +202,7 @@ def replay_rig(
     ctrl_out = _Capture()
     ctrl_tx: can.BusABC = ctrl_out
     if any(f.side == "ctrl" for f in faults):
-        ctrl_tx = FaultyBus(
-            ctrl_out, [f for f in faults if f.side == "ctrl"], seed=seeds.ctrl_faults, period_s=period
-        )
+        ctrl_tx = FaultyBus(ctrl_out, [f for f in faults if f.side == "ctrl"], seed=seeds.ctrl_faults, period_s=period)
 
     state = {"tick": -1}
     in_tail = [False]  # the input being answered is in the trace's tail (set per input below)

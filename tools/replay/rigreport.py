@@ -20,6 +20,7 @@ from canrig.tools.trace.reader import TraceFrame
 
 __all__ = ["RigDivergence", "RigReplayReport", "format_rig_report", "rig_report_json"]
 
+
 @dataclass
 class RigDivergence:
     """One place where the replayed rig differs from the recorded one.

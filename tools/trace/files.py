@@ -16,6 +16,7 @@ from canrig.tools.trace.formats import FORMATS, TRACE_FORMATS, split_suffix
 
 __all__ = ["TRACE_FORMATS", "digest_frames", "frame_digest_bytes", "reconcile", "trace_format"]
 
+
 def trace_format(path: str | Path) -> str:
     """The format suffix of trace file *path*: one a run can record (:data:`TRACE_FORMATS`), ``.gz``
     appended for a compressed text format (``.log.gz``, ``.asc.gz``, ``.csv.gz``).
