@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.canrig-installed
 TYPECHECK := $(VENV)/typecheck
 FOLDERS   := dbc firmware_py rig_sim runtime tools
 
-.PHONY: demo test test-socketcan lint format venv docs results clean mutate
+.PHONY: demo test test-socketcan goldens lint format venv docs results clean mutate
 
 DOCSTAMP := $(VENV)/.canrig-docs-installed
 
@@ -27,6 +27,11 @@ test: $(STAMP)
 # the tests marked socketcan, in a VM with vcan0/vcan1 (installs QEMU, a kernel and virtme-ng if missing)
 test-socketcan: $(STAMP)
 	$(PY) tests/socketcan_vm.py
+
+# record every lockstep golden trace again (tests/data/traces/; GOLDENS="sea/rise-fir ..." for some):
+# only for a deliberate change of behaviour, named in the commit (docs/traces.md)
+goldens: $(STAMP)
+	$(PY) tests/golden.py --write $(GOLDENS)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

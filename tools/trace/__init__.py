@@ -1,2 +1,3 @@
-"""Bus traces: recording (the recorder and its writer process), the file formats and their one
-suffix table, reading any python-can format back as frames, and the digest that identifies a trace."""
+"""Bus traces: the one suffix registry of their formats (:mod:`~canrig.tools.trace.formats`),
+recording (the recorder, the stream to its writer process, the writer process, the batch formatter),
+reading any python-can format back as frames, and the digest that identifies a trace."""
