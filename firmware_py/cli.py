@@ -24,6 +24,7 @@ from canrig.firmware_py.loop import LockstepLoop
 from canrig.firmware_py.realtime import RealtimeLoop
 from canrig.runtime.configfile import ConfigError, read_toml
 from canrig.runtime.errors import CanrigError
+from canrig.runtime.nodecli import error, open_bus
 
 __all__ = ["build_parser", "main"]
 
@@ -69,12 +70,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m canrig.firmware_p
         if not duration > 0:
             raise ConfigError(f"run.duration_s = {duration}: must be > 0", file=args.config, key="run.duration_s")
     except CanrigError as exc:  # a bad configuration or DBC: one line, nothing started
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    try:
-        bus = can_cli.create_bus_from_namespace(args)
-    except argparse.ArgumentError as exc:
-        print(f"{prog}: error: cannot open the bus: {exc.__cause__ or exc}", file=sys.stderr)
+        return error(prog, exc)
+    bus = open_bus(args, prog)
+    if bus is None:
         return 2
     app = build_app(setup)
     common: dict[str, Any] = dict(

@@ -18,7 +18,7 @@ from canrig.dbc.schedule import every_syncs
 from canrig.firmware_py.apps import APPS, App, laws_for
 from canrig.firmware_py.bringup import BringupSettings, DriveParams
 from canrig.firmware_py.scheduler import RealtimeParams
-from canrig.runtime.configfile import ConfigError, bind, locate, require, to_table
+from canrig.runtime.configfile import ConfigError, bind, is_positive_number, locate, require, run_value, to_table
 
 __all__ = ["ControllerParams", "ControllerSetup", "build_app", "controller_setup_from_doc"]
 
@@ -99,14 +99,8 @@ def controller_setup_from_doc(
     :raises ConfigError: naming file, line and key for anything invalid.
     """
     run = doc.get("run", {})
-    plant = run.get("plant", "sea")
-    if plant not in APPS:
-        raise ConfigError(
-            f"run.plant = {plant!r}: must be one of {', '.join(sorted(APPS))}",
-            file=file,
-            line=locate(source, "run", "plant"),
-            key="run.plant",
-        )
+    valid = f"must be one of {', '.join(sorted(APPS))}"
+    plant = run_value(run, "plant", "sea", APPS.__contains__, valid, file=file, source=source)
     law = run.get("law", laws_for(plant)[0])
     if law not in laws_for(plant):
         raise ConfigError(
@@ -115,14 +109,7 @@ def controller_setup_from_doc(
             line=locate(source, "run", "law"),
             key="run.law",
         )
-    rate = run.get("rate_hz", 1000.0)
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
-        raise ConfigError(
-            f"run.rate_hz = {rate!r}: must be a number > 0",
-            file=file,
-            line=locate(source, "run", "rate_hz"),
-            key="run.rate_hz",
-        )
+    rate = run_value(run, "rate_hz", 1000.0, is_positive_number, "must be a number > 0", file=file, source=source)
     force = run.get("force", False)
     if not isinstance(force, bool):
         raise ConfigError(

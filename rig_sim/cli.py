@@ -23,6 +23,7 @@ from canrig.rig_sim.service import RIG_HOPS, BusLost
 from canrig.runtime.configfile import read_toml
 from canrig.runtime.errors import CanrigError
 from canrig.runtime.hops import HopLog
+from canrig.runtime.nodecli import error, open_bus
 from canrig.runtime.rt import enter_sched_fifo, pin_cpus, quiet_gc
 
 __all__ = ["build_parser", "main", "run_from_namespace"]
@@ -86,12 +87,9 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
                 run[key] = value
         setup = rig_setup_from_doc(doc, file=args.config, source=source)
     except CanrigError as exc:  # a bad configuration or DBC: one line, nothing started
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    try:
-        bus = can_cli.create_bus_from_namespace(args)
-    except argparse.ArgumentError as exc:
-        print(f"{prog}: error: cannot open the bus: {exc.__cause__ or exc}", file=sys.stderr)
+        return error(prog, exc)
+    bus = open_bus(args, prog)
+    if bus is None:
         return 2
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

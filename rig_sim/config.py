@@ -18,7 +18,7 @@ from canrig.dbc.drive_od import variable
 from canrig.dbc.schedule import every_syncs
 from canrig.rig_sim.plants import default_substeps, make_plant, param_tables, params_class, plant_names
 from canrig.rig_sim.power import PowerParams
-from canrig.runtime.configfile import ConfigError, bind, locate, require, to_table
+from canrig.runtime.configfile import ConfigError, bind, is_positive_number, locate, require, run_value, to_table
 from canrig.runtime.errors import PluginError
 from canrig.runtime.faultbus import FaultSpec, parse_fault
 
@@ -200,14 +200,7 @@ def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, s
         raise ConfigError(
             f"run.plant: {exc}", file=file, line=locate(source, "run", "plant"), key="run.plant"
         ) from None
-    rate = run.get("rate_hz", 1000.0)
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
-        raise ConfigError(
-            f"run.rate_hz = {rate!r}: must be a number > 0",
-            file=file,
-            line=locate(source, "run", "rate_hz"),
-            key="run.rate_hz",
-        )
+    rate = run_value(run, "rate_hz", 1000.0, is_positive_number, "must be a number > 0", file=file, source=source)
     seed = run.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(

@@ -14,13 +14,23 @@ import re
 import tomllib
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
 from canrig.runtime.errors import CanrigError
 
-__all__ = ["ConfigError", "ParamError", "bind", "locate", "read_toml", "require", "to_table"]
+__all__ = [
+    "ConfigError",
+    "ParamError",
+    "bind",
+    "is_positive_number",
+    "locate",
+    "read_toml",
+    "require",
+    "run_value",
+    "to_table",
+]
 
 T = TypeVar("T")
 
@@ -231,3 +241,32 @@ def to_table(obj: Any) -> dict[str, Any]:
         value = getattr(obj, f.name)
         out[f.name] = list(value) if isinstance(value, tuple) else value
     return out
+
+
+def is_positive_number(value: Any) -> bool:
+    """An int or a float (not a bool) greater than 0."""
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and value > 0
+
+
+def run_value(
+    run: Mapping[str, Any],
+    key: str,
+    default: Any,
+    valid: Callable[[Any], bool],
+    must: str,
+    *,
+    file: str | Path | None,
+    source: str | None,
+) -> Any:
+    """``[run] KEY`` of a configuration (*default* when absent), checked with *valid*: the keys of
+    ``[run]`` that both nodes read (``plant``, ``rate_hz``) are checked alike on both sides.
+
+    :param must: what a valid value is, for the message (``must be a number > 0``).
+    :raises ConfigError: ``run.KEY = VALUE: MUST``, naming *file*, the line in *source* and the key.
+    """
+    value = run.get(key, default)
+    if not valid(value):
+        raise ConfigError(
+            f"run.{key} = {value!r}: {must}", file=file, line=locate(source, "run", key), key=f"run.{key}"
+        )
+    return value

@@ -133,3 +133,60 @@ def test_modules_start_from_a_folder_with_its_own_packages(tmp_path, module):
     res = subprocess.run([sys.executable, "-m", module, "--help"], cwd=user, capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert "usage:" in res.stdout
+
+
+def test_an_installed_wheel_runs_from_a_folder_outside_the_clone(wheel, tmp_path):
+    """``pip install .`` (not editable) into a fresh virtual environment, then ``canrig --help``,
+    ``canrig run``, ``canrig replay`` of a golden trace and ``canrig bench --quick`` from a folder
+    outside the clone, with packages named like canrig's own in it.
+
+    The environment is made offline and fast: its dependencies are this one's (a ``.pth`` file
+    naming this environment's site-packages, which does not process the editable install's own
+    ``.pth``), and pip installs the wheel built from a copy of the sources (what ``pip install .``
+    builds) with ``--no-deps``. Every module must then come from the new environment.
+    """
+    import site
+    import sysconfig
+
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
+    vpy = venv / "bin" / "python"
+    purelib = subprocess.run(
+        [str(vpy), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
+    ours = [p for p in {sysconfig.get_paths()["purelib"], *site.getsitepackages()} if Path(p).is_dir()]
+    (Path(purelib) / "dependencies-of-the-test-env.pth").write_text("".join(f"{p}\n" for p in ours))
+    pip = [str(vpy), "-m", "pip", "install", "--quiet", "--no-deps", "--no-index", "--disable-pip-version-check"]
+    res = subprocess.run([*pip, str(wheel)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+
+    user = _impostor_folder(tmp_path)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    canrig = str(venv / "bin" / "canrig")
+
+    def call(*argv: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(argv, cwd=user, capture_output=True, text=True, timeout=timeout, env=env)
+
+    where = call(str(vpy), "-c", "import canrig.tools.cli.main as m, canrig.dbc as d; print(m.__file__, d.__file__)")
+    assert where.returncode == 0, where.stderr
+    assert all(f.startswith(purelib) for f in where.stdout.split()), where.stdout
+
+    helped = call(canrig, "--help")
+    assert helped.returncode == 0 and "faultmatrix" in helped.stdout and "stallprobe" in helped.stdout
+
+    ran = call(canrig, "run", "--duration", "0.5", "--out", str(tmp_path / "run"), "--quiet")
+    assert ran.returncode == 0, ran.stderr
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["completed"] is True
+
+    golden = tmp_path / "golden"
+    shutil.copytree(ROOT / "tests" / "data" / "traces" / "sea-rise-fir", golden)
+    replayed = call(canrig, "replay", str(golden / "trace.log.gz"))
+    assert replayed.returncode == 0, replayed.stdout + replayed.stderr
+    assert "identical" in replayed.stdout
+
+    benched = call(canrig, "bench", "--quick", "--json", str(tmp_path / "bench.json"), timeout=900)
+    assert benched.returncode == 0, benched.stdout[-2000:] + benched.stderr[-2000:]
+    assert json.loads((tmp_path / "bench.json").read_text())["lockstep_ticks_per_s"]

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from canrig.tools.cli.common import add_tool_subparser
+
 __all__ = ["add_subparser"]
 
 DESCRIPTION = """\
@@ -23,20 +25,10 @@ Also `python -m canrig.tools.busserver`.
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
-    from canrig.tools.bus.server import add_arguments
-
-    p = subparsers.add_parser(
+    add_tool_subparser(
+        subparsers,
         "busserver",
+        "canrig.tools.bus.server",
         help="serve a python-can-remote bus on 127.0.0.1",
         description=DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    add_arguments(p)
-    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
-    p.set_defaults(func=_main)
-
-
-def _main(args: argparse.Namespace) -> int:
-    from canrig.tools.bus.server import run
-
-    return run(args)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import sys
 import time
@@ -10,13 +11,53 @@ from typing import Any
 
 from canrig.runtime.errors import CanrigError
 
-__all__ = ["Progress", "UsageError", "format_metrics", "nonneg_int", "positive_float"]
+__all__ = [
+    "Progress",
+    "UsageError",
+    "add_tool_subparser",
+    "format_metrics",
+    "nonneg_int",
+    "positive_float",
+    "topology_overrides",
+]
 
 
 class UsageError(CanrigError, ValueError):
     """A bad command-line value (exit 2)."""
 
     exit_code = 2
+
+
+def add_tool_subparser(
+    subparsers: argparse._SubParsersAction, name: str, module: str, *, help: str, description: str
+) -> None:
+    """Register subcommand *name* for the tool *module* (dotted name), which defines
+    ``add_arguments(parser)`` (its flags) and ``run(args) -> int`` (its exit status); ``--debug``
+    is added, *description* shown as written. The module's ``python -m`` entry point parses the
+    same flags."""
+    p = subparsers.add_parser(
+        name, help=help, description=description, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    importlib.import_module(module).add_arguments(p)
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
+    p.set_defaults(func=lambda args: int(importlib.import_module(module).run(args)))
+
+
+def topology_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``[run]`` keys of the run/rig/bus flags (``add_process_arguments`` of ``canrig run``):
+    mode, rig, bus (``external`` when only an interface or a channel is given), interface, channel,
+    bitrate."""
+    bus = args.bus
+    if bus is None and (args.interface or args.channel):
+        bus = "external"
+    return {
+        "mode": args.mode,
+        "rig": args.rig,
+        "bus": bus,
+        "interface": args.interface,
+        "channel": args.channel,
+        "bitrate": args.bitrate,
+    }
 
 
 def positive_float(text: str) -> float:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from canrig.tools.cli.common import add_tool_subparser
+
 __all__ = ["add_subparser"]
 
 DESCRIPTION = """\
@@ -23,20 +25,10 @@ expected, else 1. The tests run the same cases (tests/test_fault_matrix.py). Als
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
-    from canrig.tools.measure.faultmatrix import add_arguments
-
-    p = subparsers.add_parser(
+    add_tool_subparser(
+        subparsers,
         "faultmatrix",
+        "canrig.tools.measure.faultmatrix",
         help="run every injected fault and tabulate what the system did",
         description=DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    add_arguments(p)
-    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
-    p.set_defaults(func=_main)
-
-
-def _main(args: argparse.Namespace) -> int:
-    from canrig.tools.measure.faultmatrix import run
-
-    return run(args)

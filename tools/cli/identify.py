@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from canrig.firmware_py.apps import APPS
-from canrig.tools.cli.common import Progress, UsageError, nonneg_int, positive_float
+from canrig.tools.cli.common import Progress, UsageError, nonneg_int, positive_float, topology_overrides
 from canrig.tools.run.config import BUSES, MODES, RIGS, Resolved, resolve
 
 __all__ = ["add_subparser"]
@@ -170,15 +170,9 @@ def _experiment(args: argparse.Namespace) -> int:
 
     if args.window:
         raise UsageError("--window applies to a TRACE; the experiment's window is its own plan")
-    bus = args.bus or ("external" if (args.interface or args.channel) else None)
     overrides: dict[str, Any] = {
         "plant": args.plant or "sea",
-        "mode": args.mode,
-        "rig": args.rig,
-        "bus": bus,
-        "interface": args.interface,
-        "channel": args.channel,
-        "bitrate": args.bitrate,
+        **topology_overrides(args),
         "rate_hz": args.rate,
         "seed": args.seed,
         "faults": args.faults,

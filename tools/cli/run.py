@@ -9,7 +9,14 @@ from typing import Any
 
 from canrig.firmware_py.apps import APPS, laws_for
 from canrig.tools.bus.server import RELAYS
-from canrig.tools.cli.common import Progress, UsageError, format_metrics, nonneg_int, positive_float
+from canrig.tools.cli.common import (
+    Progress,
+    UsageError,
+    format_metrics,
+    nonneg_int,
+    positive_float,
+    topology_overrides,
+)
 from canrig.tools.run.config import BUSES, MODES, RIGS, resolve
 from canrig.tools.trace.recorder import trace_format
 
@@ -203,18 +210,10 @@ def run_and_report(
 
 
 def _main(args: argparse.Namespace) -> int:
-    bus = args.bus
-    if bus is None and (args.interface or args.channel):
-        bus = "external"
     overrides = {
         "plant": args.plant,
         "law": args.law,
-        "mode": args.mode,
-        "rig": args.rig,
-        "bus": bus,
-        "interface": args.interface,
-        "channel": args.channel,
-        "bitrate": args.bitrate,
+        **topology_overrides(args),
         "duration_s": args.duration,
         "rate_hz": args.rate,
         "seed": args.seed,

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from canrig.tools.cli.common import add_tool_subparser
+
 __all__ = ["add_subparser"]
 
 DESCRIPTION = """\
@@ -20,20 +22,10 @@ Also `python -m canrig.tools.stallprobe`.
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
-    from canrig.tools.measure.stallprobe import add_arguments
-
-    p = subparsers.add_parser(
+    add_tool_subparser(
+        subparsers,
         "stallprobe",
+        "canrig.tools.measure.stallprobe",
         help="how often the machine takes a CPU away for milliseconds",
         description=DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    add_arguments(p)
-    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
-    p.set_defaults(func=_main)
-
-
-def _main(args: argparse.Namespace) -> int:
-    from canrig.tools.measure.stallprobe import run
-
-    return run(args)
