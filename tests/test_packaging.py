@@ -137,8 +137,9 @@ def test_modules_start_from_a_folder_with_its_own_packages(tmp_path, module):
 
 def test_an_installed_wheel_runs_from_a_folder_outside_the_clone(wheel, tmp_path):
     """``pip install .`` (not editable) into a fresh virtual environment, then ``canrig --help``,
-    ``canrig run``, ``canrig replay`` of a golden trace and ``canrig bench --quick`` from a folder
-    outside the clone, with packages named like canrig's own in it.
+    ``canrig run``, ``canrig replay`` of a golden trace, ``canrig faultmatrix`` (one case) and
+    ``canrig bench --quick`` from a folder outside the clone, with packages named like canrig's
+    own in it.
 
     The environment is made offline and fast: its dependencies are this one's (a ``.pth`` file
     naming this environment's site-packages, which does not process the editable install's own
@@ -185,7 +186,11 @@ def test_an_installed_wheel_runs_from_a_folder_outside_the_clone(wheel, tmp_path
     shutil.copytree(ROOT / "tests" / "data" / "traces" / "sea-rise-fir", golden)
     replayed = call(canrig, "replay", str(golden / "trace.log.gz"))
     assert replayed.returncode == 0, replayed.stdout + replayed.stderr
-    assert "identical" in replayed.stdout
+    assert "IDENTICAL:" in replayed.stdout
+
+    matrix = call(canrig, "faultmatrix", "--fault", "corrupt=0.01@ENCODERS_1", "--duration", "0.5")
+    assert matrix.returncode == 0, matrix.stdout + matrix.stderr
+    assert "| `corrupt=0.01@ENCODERS_1` | tolerated | tolerated" in matrix.stdout
 
     benched = call(canrig, "bench", "--quick", "--json", str(tmp_path / "bench.json"), timeout=900)
     assert benched.returncode == 0, benched.stdout[-2000:] + benched.stderr[-2000:]
