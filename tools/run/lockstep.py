@@ -108,7 +108,9 @@ def lockstep(
     try:
         app = build_app(resolved.controller)
         rig = InprocRig(resolved, spec, node=node)
-        idle = rig.pump if checkpoint is None else _then(rig.pump, checkpoint)
+        # on an in-process bus the pump is the service itself (one call less per wait of the loop)
+        pump = rig.service.service if rig.synchronous else rig.pump
+        idle = pump if checkpoint is None else _then(pump, checkpoint)
         loop = LockstepLoop(
             bus,
             app,
