@@ -299,8 +299,9 @@ class TraceRecorder:
         self._written += len(frames)
 
     def write_plain(self, frame_bytes: bytes, meta: bytes) -> bool:
-        """Write a batch given as the writer process's stream carries it (:mod:`~canrig.tools.
-        trace_writer`), all at once (:class:`~canrig.tools.trace.candump_batch.CandumpBatch`), leaving
+        """Write a batch given as the writer process's stream carries it
+        (:mod:`~canrig.tools.trace.stream`), all at once
+        (:class:`~canrig.tools.trace.candump_batch.CandumpBatch`), leaving
         the stamps' state as :meth:`_write` would; ``False`` (nothing written) when it must go
         frame by frame: not candump in simulated time, a frame not plain, or stamps not provable."""
         period = self.sim_period_s
