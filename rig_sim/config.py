@@ -180,6 +180,11 @@ def _plant_table(
     return key, sub
 
 
+def _is_seed(value: Any) -> bool:
+    """An int (not a bool) >= 0."""
+    return not isinstance(value, bool) and isinstance(value, int) and value >= 0
+
+
 def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, source: str | None = None) -> RigSetup:
     """Build the rig's setup from a configuration document (parsed TOML).
 
@@ -201,14 +206,7 @@ def rig_setup_from_doc(doc: dict[str, Any], *, file: str | Path | None = None, s
             f"run.plant: {exc}", file=file, line=locate(source, "run", "plant"), key="run.plant"
         ) from None
     rate = run_value(run, "rate_hz", 1000.0, is_positive_number, "must be a number > 0", file=file, source=source)
-    seed = run.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(
-            f"run.seed = {seed!r}: must be an integer >= 0",
-            file=file,
-            line=locate(source, "run", "seed"),
-            key="run.seed",
-        )
+    seed = run_value(run, "seed", 0, _is_seed, "must be an integer >= 0", file=file, source=source)
     table = dict(doc.get("rig", {}))
     power_table = table.pop("power", {})
     if not isinstance(power_table, dict):
