@@ -19,6 +19,7 @@ from typing import Any
 from canrig.rig_sim.config import RigSetup
 from canrig.rig_sim.integrate import integrate
 from canrig.rig_sim.plants import default_substeps, make_plant
+from canrig.runtime.seeds import run_seeds
 
 __all__ = ["PlantWorld"]
 
@@ -41,7 +42,7 @@ class PlantWorld:
     def __init__(self, setup: RigSetup) -> None:
         self.setup = setup
         #: The rig's one RNG (``run.seed``): the parameter spread at start-up, then the encoder noise.
-        self.rng = random.Random(setup.seed)
+        self.rng = random.Random(run_seeds(setup.seed).rig)
         params = _perturbed(
             setup.plant_params, getattr(setup.plant_params, "UNCERTAIN", ()), setup.rig.param_spread, self.rng
         )

@@ -99,10 +99,9 @@ TOOLS_LAYERS: dict[str, set[str]] = {
     "cli": {"bench", "bus", "drive", "identify", "measure", "monitor", "replay", "report", "run", "sweep", "trace"},
 }
 
-#: Import circles that another change of issue 20 cuts (rig_sim/node.py split into the physics
-#: world and the drives' stack): listed so that this test holds the line everywhere else, and
-#: checked to be still there, so that the entry goes when the circle does.
-KNOWN_CIRCLES: set[frozenset[str]] = {frozenset({"canrig.rig_sim.node", "canrig.rig_sim.pdosource"})}
+#: Import circles that another change cuts: listed so that this test holds the line everywhere
+#: else, and checked to be still there, so that the entry goes when the circle does. None now.
+KNOWN_CIRCLES: set[frozenset[str]] = set()
 
 #: Modules over the size limit that another change of issue 20 splits; checked to be still over.
 KNOWN_LONG: set[str] = {"firmware_py/loop.py"}
