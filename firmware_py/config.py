@@ -1,9 +1,11 @@
 """The controller's configuration: ``[controller]``, ``[controller.<plant>]`` and the law's tables.
 
-The controller also reads ``run.plant``, ``run.law``, ``run.rate_hz``, ``run.force`` (start even
-if a pre-flight check refuses) and ``run.profile`` (the bus profile); ``[controller.drive]`` is
-what its bring-up expects of the drives and writes to them. Every other table belongs to someone
-else.
+The controller also reads ``run.plant``, ``run.law`` (a law's spec, resolved through the one
+registry, :mod:`canrig.firmware_py.laws.registry`), ``run.planner`` and ``run.reference`` (where
+the law's reference comes from), ``run.rate_hz``, ``run.force`` (start even if a pre-flight check
+refuses) and ``run.profile`` (the bus profile); ``[controller.drive]`` is what its bring-up
+expects of the drives and writes to them; ``[controller.law]`` is a plug-in law's ``Params`` and
+``[controller.reference]`` the reference's. Every other table belongs to someone else.
 """
 
 from __future__ import annotations
@@ -15,10 +17,14 @@ from typing import Any
 
 from canrig.dbc.profiles import PROFILES
 from canrig.dbc.schedule import every_syncs
-from canrig.firmware_py.apps import APPS, App, laws_for
+from canrig.firmware_py.apps import APPS, App, default_law
+from canrig.firmware_py.apps.sea import PLANNERS
 from canrig.firmware_py.bringup import BringupSettings, DriveParams
+from canrig.firmware_py.laws.registry import LAW_GROUP, LAW_TABLE, law_plants, law_tables, load_law
+from canrig.firmware_py.plan.references import load_reference
 from canrig.firmware_py.scheduler import RealtimeParams
 from canrig.runtime.configfile import ConfigError, bind, is_positive_number, locate, require, run_value, to_table
+from canrig.runtime.plugins import PluginError, load, names
 
 __all__ = ["ControllerParams", "ControllerSetup", "build_app", "controller_setup_from_doc"]
 
@@ -61,6 +67,12 @@ class ControllerSetup:
     profile: str = "canrig"
     #: What the bring-up expects of the drives and writes to them (``[controller.drive]``).
     drive: DriveParams = dataclasses.field(default_factory=DriveParams)
+    #: The law's class, as the registry resolved ``law``.
+    law_cls: type | None = None
+    #: ``run.planner`` as given (``""``: the law's own, else the plant's default).
+    planner: str = ""
+    #: ``run.reference`` as given (``""``: the plant's default).
+    reference: str = ""
 
     @property
     def bringup(self) -> BringupSettings:
@@ -83,12 +95,71 @@ class ControllerSetup:
         return {"controller": table}
 
 
-def _known_tables() -> set[str]:
-    names: set[str] = set(APPS) | {"realtime", "drive"}
-    for _app, _task, laws in APPS.values():
-        for tables in laws.values():
-            names.update(tables)
-    return names
+def _known_tables(tables: dict[str, type]) -> set[str]:
+    """Tables a configuration may hold: the plants', the planners', every registered law's and
+    reference's, this run's."""
+    known: set[str] = set(APPS) | {"realtime", "drive", LAW_TABLE, "reference"} | set(tables)
+    for planner in PLANNERS.values():
+        known.update(planner)
+    for name in names(LAW_GROUP):
+        try:
+            known.update(law_tables(load(name, LAW_GROUP)))
+        except PluginError:
+            continue
+    return known
+
+
+def _run_string(run: dict[str, Any], key: str, default: str, file: str | Path | None, source: str | None) -> str:
+    value = run.get(key, default)
+    if not isinstance(value, str):
+        raise ConfigError(
+            f"run.{key} = {value!r}: must be a string", file=file, line=locate(source, "run", key), key=f"run.{key}"
+        )
+    return value
+
+
+def _laws_and_reference(
+    run: dict[str, Any], plant: str, file: str | Path | None, source: str | None
+) -> tuple[str, type, str, str, type | None]:
+    """``(law spec, law class, planner, reference spec, reference class)`` of ``[run]``.
+
+    :raises ConfigError: naming ``run.law``, ``run.planner`` or ``run.reference``.
+    """
+
+    def fail(key: str, message: str) -> ConfigError:
+        return ConfigError(message, file=file, line=locate(source, "run", key), key=f"run.{key}")
+
+    law = _run_string(run, "law", default_law(plant), file, source)
+    try:
+        law_cls = load_law(law)
+    except PluginError as exc:
+        raise fail("law", f"run.law: {exc}") from None
+    plants = law_plants(law_cls)
+    if plants is not None and plant not in plants:
+        raise fail("law", f"run.law = {law!r}: the law is written for plant {', '.join(plants)}, not {plant}")
+    planner = _run_string(run, "planner", "", file, source)
+    reference = _run_string(run, "reference", "", file, source)
+    app_cls = APPS[plant][0]
+    if planner and app_cls.planner_for(law_cls, planner) != planner:
+        raise fail(
+            "planner", f"run.planner = {planner!r}: plant {plant} has no planner (its reference is run.reference)"
+        )
+    if planner and planner not in PLANNERS:
+        raise fail("planner", f"run.planner = {planner!r}: must be one of {', '.join(PLANNERS)}")
+    if planner and reference:
+        raise fail("reference", f"run.reference = {reference!r}: give either run.planner or run.reference, not both")
+    ref_cls = None
+    if reference:
+        try:
+            ref_cls = load_reference(reference)
+        except PluginError as exc:
+            raise fail("reference", f"run.reference: {exc}") from None
+        ref_plants = law_plants(ref_cls)
+        if ref_plants is not None and plant not in ref_plants:
+            raise fail(
+                "reference", f"run.reference = {reference!r}: written for plant {', '.join(ref_plants)}, not {plant}"
+            )
+    return law, law_cls, planner, reference, ref_cls
 
 
 def controller_setup_from_doc(
@@ -101,14 +172,7 @@ def controller_setup_from_doc(
     run = doc.get("run", {})
     valid = f"must be one of {', '.join(sorted(APPS))}"
     plant = run_value(run, "plant", "sea", APPS.__contains__, valid, file=file, source=source)
-    law = run.get("law", laws_for(plant)[0])
-    if law not in laws_for(plant):
-        raise ConfigError(
-            f"run.law = {law!r}: must be one of {', '.join(laws_for(plant))} for plant {plant}",
-            file=file,
-            line=locate(source, "run", "law"),
-            key="run.law",
-        )
+    law, law_cls, planner, reference, ref_cls = _laws_and_reference(run, plant, file, source)
     rate = run_value(run, "rate_hz", 1000.0, is_positive_number, "must be a number > 0", file=file, source=source)
     force = run.get("force", False)
     if not isinstance(force, bool):
@@ -119,7 +183,9 @@ def controller_setup_from_doc(
             key="run.force",
         )
     table = dict(doc.get("controller", {}))
-    known = _known_tables()
+    app_cls, task_cls = APPS[plant]
+    needed = app_cls.tables_for(law_cls, planner or None, ref_cls)
+    known = _known_tables(needed)
     subs = {name: table.pop(name) for name in list(table) if isinstance(table[name], dict)}
     for name in subs:
         if name not in known:
@@ -130,11 +196,10 @@ def controller_setup_from_doc(
                 key=f"controller.{name}",
             )
     params = bind(ControllerParams, table, name="controller", file=file, source=source)
-    _app, task_cls, laws = APPS[plant]
     task: Any = bind(task_cls, subs.get(plant, {}), name=f"controller.{plant}", file=file, source=source)
     tables: dict[str, Any] = {
         name: bind(cls, subs.get(name, {}), name=f"controller.{name}", file=file, source=source)
-        for name, cls in laws[law].items()
+        for name, cls in needed.items()
     }
     realtime = bind(RealtimeParams, subs.get("realtime", {}), name="controller.realtime", file=file, source=source)
     profile = run.get("profile", "canrig")
@@ -167,6 +232,9 @@ def controller_setup_from_doc(
         force=force,
         profile=profile,
         drive=drive,
+        law_cls=law_cls,
+        planner=planner,
+        reference=reference,
     )
 
 
@@ -180,6 +248,14 @@ def _canrig_rated_torque_mnm() -> int:
 def build_app(setup: ControllerSetup) -> App:
     """Instantiate the application for *setup*."""
     app_cls = APPS[setup.plant][0]
-    app: App = app_cls(setup.law, setup.task, setup.tables, setup.period_s)
+    app: App = app_cls(
+        setup.law_cls or setup.law,
+        setup.task,
+        setup.tables,
+        setup.period_s,
+        planner=setup.planner or None,
+        reference=setup.reference or None,
+        name=setup.law,
+    )
     app.forced = setup.force
     return app

@@ -1,9 +1,10 @@
 """Golden traces: one short recorded run per (plant, law), replayed by the test suite.
 
-``python tests/golden.py`` lists every (plant, law) of the registries (:data:`canrig.firmware_py.apps.APPS`,
-:func:`~canrig.firmware_py.apps.laws_for`) with the state of its golden trace and replays each one that
-exists. ``python tests/golden.py --write [PLANT/LAW ...]`` records them again (all, or the named
-ones): 2 s at 1 kHz in lockstep with the default configuration, into
+``python tests/golden.py`` lists every (plant, law) of the registries
+(:data:`canrig.firmware_py.apps.APPS`, :func:`~canrig.firmware_py.laws.registry.laws_for`: every
+law registered in ``canrig.laws``, an installed package's too) with the state of its golden trace
+and replays each one that exists. ``python tests/golden.py --write [PLANT/LAW ...]`` records them
+again (all, or the named ones): 2 s at 1 kHz in lockstep with the default configuration, into
 ``tests/data/traces/<plant>-<law>/`` as ``trace.log.gz`` (candump format, gzip-compressed),
 ``config.toml`` and ``metrics.json``.
 
@@ -31,7 +32,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from canrig.firmware_py.apps import APPS, laws_for
+from canrig.firmware_py.apps import APPS
+from canrig.firmware_py.laws.registry import laws_for
 
 __all__ = [
     "EXTRAS",

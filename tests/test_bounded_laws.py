@@ -10,10 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from canrig.firmware_py.apps.arm2 import ARM2_LAWS, Arm2App, Arm2Task
+from canrig.firmware_py.apps.arm2 import Arm2App, Arm2Task
 from canrig.firmware_py.errors import StartupRefused
 from canrig.firmware_py.estimate import PseudoVelocityFilter, PseudoVelocityParams
 from canrig.firmware_py.laws.bounded import AtanGains, BoundedTrackingLaw, LinearGains, TanhGains
+from canrig.firmware_py.laws.registry import load_law
 from canrig.firmware_py.laws.torque_bound import torque_bounds
 from canrig.firmware_py.models.arm2 import Arm2Model
 from canrig.firmware_py.plan.reference import ArmReference, ArmReferenceParams
@@ -23,12 +24,18 @@ from canrig.runtime.configfile import ParamError
 MODEL = Arm2Model(3.3, 0.12, 0.11, (48.02, 1.96), (2.5, 0.2))
 REF = ArmReference(ArmReferenceParams())
 GAINS = {"atan": AtanGains(), "tanh": TanhGains(), "linear": LinearGains()}
+ARM2_LAWS = ("atan", "tanh", "linear")
+
+
+def _tables(law: str) -> dict:
+    """The default tables a run of *law* reads (the registry's law and paper B's reference)."""
+    return {name: cls() for name, cls in Arm2App.tables_for(load_law(law), None, None).items()}
 
 
 def _app(law: str, **gains) -> Arm2App:
     if not gains and law in _APPS:
         return _APPS[law]
-    tables = {name: cls() for name, cls in ARM2_LAWS[law].items()}
+    tables = _tables(law)
     if gains:
         tables[law] = type(tables[law])(**gains)
     return Arm2App(law, Arm2Task(), tables, 0.001)
@@ -250,7 +257,7 @@ def test_saturated_laws_never_exceed_their_bound(kind, t, q1, q2, xi1, xi2):
     """Whatever the arm does (any q, any pseudo-velocity), |tau_i| <= eq. 4's bound."""
     app = _app(kind)
     qd, v, a = REF(t)
-    tau = app.law.update((q1, q2), qd, v, a, (xi1, xi2))
+    tau = app.law.law.law.update((q1, q2), qd, v, a, (xi1, xi2))  # guard -> paper B adapter -> eq. 3
     for b, x in zip(app.bounds, tau):
         assert abs(x) <= b.total_nm
 
@@ -294,7 +301,7 @@ def test_bound_check_refuses_a_violating_gain_set(law, gains, joints):
 
 def test_printed_mode_refuses_the_papers_own_gains():
     """123.48 Nm: eq. 4 as printed, derived independently in :func:`_eq4_by_numpy`."""
-    tables = {name: cls() for name, cls in ARM2_LAWS["atan"].items()}
+    tables = _tables("atan")
     app = Arm2App("atan", Arm2Task(torque_bound="printed"), tables, 0.001)
     with pytest.raises(StartupRefused, match=r"joint 1 .*123\.48 Nm"):
         app.preflight()
@@ -303,7 +310,7 @@ def test_printed_mode_refuses_the_papers_own_gains():
 def test_linear_start_up_spike_hand_computed():
     """Tick 0: q = 0, qd(0) = (5, 10) deg, qd'(0) = qd''(0) = 0, r(0) = 0 so xi = 500 e:
     tau = Kp e + Kd 500 e = (4.5 + 750) 5 deg and (4 + 250) 10 deg = 65.85 and 44.33 Nm."""
-    tables = {name: cls() for name, cls in ARM2_LAWS["linear"].items()}
+    tables = _tables("linear")
     app = Arm2App("linear", Arm2Task(), tables, 0.001)  # fresh: tick 0 needs r(0) = 0, whatever ran before
     counts = {1: (0, 1), 2: (0, 1)}
     cmd, row = app.tick(0, 0.0, counts)

@@ -38,7 +38,9 @@ def test_bad_argument_exits_2():
 def test_unknown_law_exits_2():
     res = canrig("run", "--law", "pid")
     assert res.returncode == 2
-    assert "invalid choice" in res.stderr
+    line = res.stderr.strip()
+    assert "\n" not in line and "Traceback" not in line
+    assert "run.law: no law named 'pid'" in line and "rise-fir" in line and "FILE.py:CLASS" in line
 
 
 def test_config_error_names_file_line_key_and_condition(tmp_path):

@@ -10,7 +10,8 @@ from __future__ import annotations
 import pytest
 from helpers import at_a_rate_the_machine_keeps
 
-from canrig.firmware_py.apps import APPS, laws_for
+from canrig.firmware_py.apps import APPS
+from canrig.firmware_py.laws.registry import laws_for
 from canrig.tools.run import session
 from canrig.tools.run.config import resolve
 

@@ -15,7 +15,8 @@ from helpers import sigint_default
 from vcan_support import canrig, slow_config, wait_for_frame
 
 from canrig.dbc import load_database
-from canrig.firmware_py.apps import APPS, laws_for
+from canrig.firmware_py.apps import APPS
+from canrig.firmware_py.laws.registry import laws_for
 from canrig.tools.bus.specs import BusSpec
 from canrig.tools.run import session
 from canrig.tools.run.config import resolve

@@ -151,7 +151,8 @@ class Table:
 
 def collect() -> list[Table]:
     """Every table of the configuration, in the order a ``config.toml`` holds them."""
-    from canrig.firmware_py.apps import APPS, laws_for
+    from canrig.firmware_py.apps import APPS
+    from canrig.firmware_py.laws.registry import laws_for
     from canrig.tools.run.config import resolve
 
     tables: dict[str, Table] = {}
@@ -187,7 +188,7 @@ def readers_text(table: Table, all_pairs: int) -> str:
     plants: dict[str, list[str]] = {}
     for plant, law in table.readers:
         plants.setdefault(plant, []).append(law)
-    from canrig.firmware_py.apps import laws_for
+    from canrig.firmware_py.laws.registry import laws_for
 
     parts = []
     for plant, laws in plants.items():

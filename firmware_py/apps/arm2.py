@@ -8,6 +8,13 @@ Before the drives are enabled, :meth:`Arm2App.preflight` checks the a-priori bou
 (:mod:`canrig.firmware_py.laws.torque_bound`) for the saturated laws: if a joint's bound exceeds its drive
 limit the controller refuses to start (``StartupRefused``, exit 2), unless ``run.force`` is set
 (``canrig run --force``). The linear law has no bound: it runs, and the limiter clamps it.
+
+Any law of the registry runs here (:mod:`canrig.firmware_py.laws.registry`): paper B's
+(:mod:`canrig.firmware_py.laws.paper_b`: ``atan``, ``tanh``, ``linear``) or a plug-in
+(:mod:`canrig.firmware_py.laws.protocol`), given an :class:`~canrig.firmware_py.laws.protocol.ArmInput`
+per tick; the reference is ``[run] reference`` (default ``paper-b``,
+:mod:`canrig.firmware_py.plan.references`). A law without ``feedback_bound_nm`` (a plug-in) has no
+a-priori bound, as the linear law: it runs, and the limiter clamps it.
 """
 
 from __future__ import annotations
@@ -19,16 +26,18 @@ from canrig.dbc.message_codec import Value
 from canrig.firmware_py.apps.base import App, JointSpec, Plausibility, dbc_torque_max_nm
 from canrig.firmware_py.decode import JOINT_POSITION
 from canrig.firmware_py.errors import StartupRefused
-from canrig.firmware_py.estimate import PseudoVelocityFilter, PseudoVelocityParams
+from canrig.firmware_py.estimate import BackwardDifference
 from canrig.firmware_py.feedback import UnwrappedAngle
-from canrig.firmware_py.laws.bounded import AtanGains, BoundedTrackingLaw, LinearGains, TanhGains
+from canrig.firmware_py.laws.guard import LawGuard
+from canrig.firmware_py.laws.protocol import ArmInput
+from canrig.firmware_py.laws.registry import build_law, law_tables, load_law
 from canrig.firmware_py.laws.torque_bound import BoundTerms, torque_bounds
 from canrig.firmware_py.limit import TorqueLimiter
 from canrig.firmware_py.models.arm2 import Arm2Model
-from canrig.firmware_py.plan.reference import ArmReference, ArmReferenceParams
+from canrig.firmware_py.plan.references import load_reference
 from canrig.runtime.configfile import require
 
-__all__ = ["ARM2_LAWS", "Arm2App", "Arm2Task"]
+__all__ = ["DEFAULT_REFERENCE", "Arm2App", "Arm2Task"]
 
 
 @dataclass(frozen=True)
@@ -91,12 +100,8 @@ class Arm2Task:
         )
 
 
-#: law name -> the ``[controller.<table>]`` tables it reads. The first law is the plant's default.
-ARM2_LAWS: dict[str, dict[str, type]] = {
-    "atan": {"reference": ArmReferenceParams, "pseudo_velocity": PseudoVelocityParams, "atan": AtanGains},
-    "tanh": {"reference": ArmReferenceParams, "pseudo_velocity": PseudoVelocityParams, "tanh": TanhGains},
-    "linear": {"reference": ArmReferenceParams, "pseudo_velocity": PseudoVelocityParams, "linear": LinearGains},
-}
+#: The reference of the arm when ``[run] reference`` is not given: paper B's trajectories.
+DEFAULT_REFERENCE = "paper-b"
 
 _COLUMNS = (
     "t_s",
@@ -108,48 +113,87 @@ _COLUMNS = (
     "q2_ref_dot_rad_s",
     "e1_rad",
     "e2_rad",
-    "xi1_rad_s",
-    "xi2_rad_s",
-    "ff1_nm",
-    "ff2_nm",
-    "tau1_demand_nm",
-    "tau2_demand_nm",
-    "tau1_cmd_nm",
-    "tau2_cmd_nm",
 )
 
 
 class Arm2App(App):
-    """Paper B's bounded-torque tracking on the two-link arm.
+    """Tracking on the two-link arm: paper B's bounded-torque laws, or any arm law.
 
-    :param law_name: a key of :data:`ARM2_LAWS`.
+    :param law: the law's spec (a registered name, ``FILE.py:CLASS``, ``MODULE:CLASS``) or class.
     :param task: the controller's model and limits.
-    :param tables: the law's tables (reference, pseudo_velocity, gains).
+    :param tables: the bound tables (see :meth:`tables_for`).
     :param period_s: control period T (s).
+    :param reference: the reference's spec or class (default :data:`DEFAULT_REFERENCE`).
+    :param name: how the run names the law (default: *law* if a spec, else ``module:class``).
+    :raises PluginError: if the law or reference cannot be loaded.
+
+    ``samples.csv`` columns: ``t_s, q1_ref_rad, q1_rad, q2_ref_rad, q2_rad, q1_ref_dot_rad_s,
+    q2_ref_dot_rad_s, e1_rad, e2_rad``, the law's ``log_columns`` (paper B's: ``xi1_rad_s,
+    xi2_rad_s, ff1_nm, ff2_nm``), then ``tau1_demand_nm, tau2_demand_nm, tau1_cmd_nm, tau2_cmd_nm``.
     """
 
     node_ids = (1, 2)
     feedback_role = "joint_position"
-    columns = _COLUMNS
+    #: The law of ``run.plant = "arm2"`` when ``run.law`` is not given.
+    default_law = "atan"
 
-    def __init__(self, law_name: str, task: Arm2Task, tables: dict[str, Any], period_s: float) -> None:
-        if law_name not in ARM2_LAWS:
-            raise ValueError(f"unknown arm2 law {law_name!r} (valid: {', '.join(ARM2_LAWS)})")
-        self.law_name = law_name
+    @staticmethod
+    def planner_for(law_cls: type, planner: str | None) -> str:
+        """The arm has no planner: its reference is ``[run] reference``."""
+        return ""
+
+    @classmethod
+    def tables_for(cls, law_cls: type, planner: str | None, reference_cls: type | None) -> dict[str, type]:
+        """``[controller.<name>]`` -> dataclass, every table a run reads beside ``[controller.arm2]``:
+        the reference's (``reference``), the law's."""
+        out: dict[str, type] = {}
+        ref_cls = reference_cls if reference_cls is not None else load_reference(DEFAULT_REFERENCE)
+        params = getattr(ref_cls, "Params", None)
+        if params is not None:
+            out["reference"] = params
+        out.update(law_tables(law_cls))
+        return out
+
+    def __init__(
+        self,
+        law: str | type,
+        task: Arm2Task,
+        tables: dict[str, Any],
+        period_s: float,
+        *,
+        planner: str | None = None,
+        reference: str | type | None = None,
+        name: str | None = None,
+    ) -> None:
+        law_cls = load_law(law) if isinstance(law, str) else law
+        #: How the run named the law (its spec), in messages and faults.
+        self.law_name = name or (law if isinstance(law, str) else f"{law_cls.__module__}:{law_cls.__qualname__}")
         self.task = task
         self.period_s = period_s
         self.model = task.model()
-        self.reference = ArmReference(tables["reference"])
-        self.filter = PseudoVelocityFilter(tables["pseudo_velocity"], 2, period_s)
-        self.law = BoundedTrackingLaw(law_name, tables[law_name], self.model)
-        #: Eq. 4 per joint (the model part also for the linear law, whose total is ``None``).
-        self.bounds: tuple[BoundTerms, ...] = torque_bounds(
-            self.model, self.reference, self.law.feedback_bound_nm, task.torque_bound, step_s=min(period_s, 1e-3)
+        ref = reference if reference is not None else DEFAULT_REFERENCE
+        ref_cls = load_reference(ref) if isinstance(ref, str) else ref
+        self.reference = ref_cls(tables.get("reference") if getattr(ref_cls, "Params", None) else None, period_s)
+        n = len(self.node_ids)
+        self.law = LawGuard(build_law(law_cls, tables, period_s, task), self.law_name, n)
+        self.columns = (
+            _COLUMNS
+            + self.law.log_columns
+            + tuple(f"tau{i}_{kind}_nm" for kind in ("demand", "cmd") for i in self.node_ids)
+        )
+        feedback_bound = getattr(self.law.law, "feedback_bound_nm", None)
+        #: Eq. 4 per joint (the model part also for a law without a bound, whose total is ``None``);
+        #: empty when the reference cannot be bounded (it has no ``horizon_s``).
+        self.bounds: tuple[BoundTerms, ...] = (
+            torque_bounds(self.model, self.reference, feedback_bound, task.torque_bound, step_s=min(period_s, 1e-3))
+            if hasattr(self.reference, "horizon_s")
+            else ()
         )
         self.limiters = tuple(TorqueLimiter(lim) for lim in task.torque_limit_nm)
         self.angles = tuple(
             UnwrappedAngle(task.counts_per_rev, task.counts_per_rev, signed_raw=False) for _ in self.node_ids
         )
+        self.estimator = BackwardDifference(n, period_s)
         self.plausibility = Plausibility(task.max_speed_rad_s, period_s)
         self.joints = tuple(
             JointSpec(
@@ -162,7 +206,7 @@ class Arm2App(App):
                 demand_col=f"tau{i}_demand_nm",
                 command_col=f"tau{i}_cmd_nm",
                 torque_limit_nm=task.torque_limit_nm[i - 1],
-                torque_bound_nm=self.bounds[i - 1].total_nm,
+                torque_bound_nm=self.bounds[i - 1].total_nm if self.bounds else None,
             )
             for i in self.node_ids
         )
@@ -170,8 +214,8 @@ class Arm2App(App):
         self.reset()
 
     def reset(self) -> None:
-        self.filter.reset()
         self.law.reset()
+        self.estimator.reset()
         for lim in self.limiters:
             lim.reset()
         for a in self.angles:
@@ -229,16 +273,17 @@ class Arm2App(App):
 
     def tick(self, k: int, t_s: float, feedback: dict[int, tuple[Value, ...]]) -> tuple[list[float], tuple[float, ...]]:
         q = [a.peek(int(feedback[n][JOINT_POSITION])) for a, n in zip(self.angles, self.node_ids)]
-        self.plausibility.check(k, tuple(q), ("joint 1", "joint 2"))
+        elapsed = self.plausibility.check(k, tuple(q), ("joint 1", "joint 2"))
         for a in self.angles:
             a.commit()
         self.plausibility.accept(k, tuple(q))
+        q_dot = self.estimator.update(q, elapsed)
         qd, qd_dot, qd_ddot = self.reference(t_s)
         e = [qd[0] - q[0], qd[1] - q[1]]
-        xi = self.filter.update(e)
-        demand = self.law.update(q, qd, qd_dot, qd_ddot, xi)
+        x = ArmInput(t_s, tuple(q), tuple(q_dot), tuple(qd), tuple(qd_dot), tuple(qd_ddot))
+        law = self.law
+        demand = law.vector(k, x)
         cmd = [lim(d) for lim, d in zip(self.limiters, demand)]
-        ff = self.law.feedforward_nm
         row = (
             t_s,
             qd[0],
@@ -249,10 +294,7 @@ class Arm2App(App):
             qd_dot[1],
             e[0],
             e[1],
-            xi[0],
-            xi[1],
-            ff[0],
-            ff[1],
+            *law.log_row(),
             demand[0],
             demand[1],
             cmd[0],

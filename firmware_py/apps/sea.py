@@ -4,25 +4,18 @@ Paper A's experiment (Yin et al. 2018, section 4): bring the link from rest at 0
 ``q_d = 0.6 rad`` without residual vibration. The motor target is the static equilibrium
 ``theta_f = q_d + G sin(q_d) / K`` of the controller's model (0.780 rad with the paper's values).
 
-The laws of paper A's comparison, by name (:data:`SEA_LAWS`):
-
-- ``rise-fir``: the eq. 37 base trajectory through the FIR-DF (eqs. 6-18), tracked by RISE
-  (eqs. 19-20): the paper's proposed "plan + control";
-- ``rise-zvdd``: the base trajectory through the textbook undamped ZVDD shaper (paper's "IS");
-- ``rise``: the bare base trajectory, no shaping, tracked by RISE (our addition: the unshaped
-  reference point of the robustness sweep);
-- ``sgc``, ``ogc``, ``esc``: the PD-type set-point regulators of eqs. 38-40;
-- ``identify``: the identification experiment of ``canrig identify`` (ours): a slow approach to
-  the operating point, then bounded motor-position steps, each followed by a hold while the link
-  rings (:mod:`canrig.firmware_py.plan.excitation`), tracked by RISE.
-
-Every law has one interface, ``update(theta_d, theta_d', theta, theta', q) -> tau``; the
-regulators ignore the reference (the logged ``theta_d`` is their set point theta_p).
+Any law of the registry runs here (:mod:`canrig.firmware_py.laws.registry`): paper A's
+(:mod:`canrig.firmware_py.laws.paper_a`: ``rise-fir``, ``rise-zvdd``, ``rise``, ``sgc``, ``ogc``,
+``esc``, ``identify``) and a plug-in (:mod:`canrig.firmware_py.laws.protocol`). Each tick the law is
+given a :class:`~canrig.firmware_py.laws.protocol.SeaInput`; its reference comes from the planner
+(:data:`PLANNERS`: ``[run] planner``, else the law's own ``planner``, else ``fir``) or from a
+reference plug-in (``[run] reference``, :mod:`canrig.firmware_py.plan.references`).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,19 +24,33 @@ from canrig.firmware_py.apps.base import App, JointSpec, Plausibility, dbc_torqu
 from canrig.firmware_py.decode import ENCODERS_LOAD_POSITION, ENCODERS_MOTOR_POSITION
 from canrig.firmware_py.estimate import BackwardDifference
 from canrig.firmware_py.feedback import UnwrappedAngle
-from canrig.firmware_py.laws.regulators import EscGains, EscLaw, OgcGains, OgcLaw, SgcGains, SgcLaw
-from canrig.firmware_py.laws.rise import RiseGains, RiseLaw
+from canrig.firmware_py.laws.guard import LawGuard
+from canrig.firmware_py.laws.protocol import SeaInput
+from canrig.firmware_py.laws.registry import build_law, law_tables, load_law
 from canrig.firmware_py.limit import TorqueLimiter
 from canrig.firmware_py.plan.excitation import ExcitationParams, ExcitationPlanner
 from canrig.firmware_py.plan.fir import FirParams, FirPlanner, fir_coefficients
+from canrig.firmware_py.plan.references import SeaMotorReference, load_reference
 from canrig.firmware_py.plan.shaper import ConstantReference, Impulses, ImpulseShaper
 from canrig.firmware_py.plan.trajectory import BangBangTrajectory, BaseTrajectoryParams
 from canrig.firmware_py.plan.zvdd import ZvddParams, zvdd_impulses
 from canrig.runtime.configfile import require
 
-__all__ = ["SEA_LAWS", "SET_POINT_WINDOW_S", "SeaApp", "SeaTask"]
+__all__ = ["DEFAULT_PLANNER", "PLANNERS", "SET_POINT_WINDOW_S", "SeaApp", "SeaTask"]
 
-#: Torque range of TORQUE_COMMAND_n in the DBC (Nm).
+#: planner -> the ``[controller.<table>]`` tables it reads: ``fir`` (paper A's base trajectory, eq.
+#: 37, through the FIR-DF, eqs. 6-18), ``zvdd`` (through the undamped ZVDD shaper), ``step`` (the
+#: bare base trajectory), ``none`` (the set point theta_f), ``excitation`` (the identification
+#: experiment of ``canrig identify``).
+PLANNERS: dict[str, dict[str, type]] = {
+    "fir": {"trajectory": BaseTrajectoryParams, "fir": FirParams},
+    "zvdd": {"trajectory": BaseTrajectoryParams, "zvdd": ZvddParams},
+    "step": {"trajectory": BaseTrajectoryParams},
+    "none": {},
+    "excitation": {"excitation": ExcitationParams},
+}
+#: The planner of a law that names none, when ``[run] planner`` is not given.
+DEFAULT_PLANNER = "fir"
 
 
 @dataclass(frozen=True)
@@ -85,23 +92,10 @@ class SeaTask:
         return self.target_rad + self.gravity_nm * math.sin(self.target_rad) / self.stiffness_nm_per_rad
 
 
-#: law name -> the ``[controller.<table>]`` tables it reads, with their dataclasses. The first law
-#: is the plant's default.
-SEA_LAWS: dict[str, dict[str, type]] = {
-    "rise-fir": {"trajectory": BaseTrajectoryParams, "fir": FirParams, "rise": RiseGains},
-    "rise-zvdd": {"trajectory": BaseTrajectoryParams, "zvdd": ZvddParams, "rise": RiseGains},
-    "rise": {"trajectory": BaseTrajectoryParams, "rise": RiseGains},
-    "sgc": {"sgc": SgcGains},
-    "ogc": {"ogc": OgcGains},
-    "esc": {"esc": EscGains},
-    "identify": {"excitation": ExcitationParams, "rise": RiseGains},
-}
-
-#: The set-point regulators plan no motion, so their residual-vibration window starts where paper
-#: A's shaped motion ends (2 t1 + Tp = 1.6 s), the instant its Fig. 8 compares the controllers at.
+#: A set-point reference (planner ``none``) plans no motion, so the residual-vibration window
+#: starts where paper A's shaped motion ends (2 t1 + Tp = 1.6 s), the instant its Fig. 8 compares
+#: the controllers at.
 SET_POINT_WINDOW_S = 1.6
-
-_REGULATORS = {"sgc": SgcLaw, "ogc": OgcLaw, "esc": EscLaw}
 
 _BASE_COLUMNS = (
     "t_s",
@@ -114,53 +108,88 @@ _BASE_COLUMNS = (
     "theta_dot_rad_s",
 )
 
+_Planner = Callable[[float], tuple[float, float, float]]
+
 
 class SeaApp(App):
-    """SEA position control: a planner (shaped trajectory or set point) and a law.
+    """SEA position control: a planner (shaped trajectory, set point) or a reference, and a law.
 
-    :param law_name: a key of :data:`SEA_LAWS`.
+    :param law: the law's spec (a registered name, ``FILE.py:CLASS``, ``MODULE:CLASS``) or class.
     :param task: target and model.
-    :param tables: the law's parameter tables (see :data:`SEA_LAWS`).
+    :param tables: the bound parameter tables (see :meth:`tables_for`).
     :param period_s: control period T (s).
+    :param planner: a key of :data:`PLANNERS`; ``None``: the law's own ``planner``, else
+        :data:`DEFAULT_PLANNER`. Ignored with a *reference*.
+    :param reference: a reference plug-in's spec or class (the link's q_d(t)), instead of a planner.
+    :param name: how the run names the law (default: *law* if a spec, else ``module:class``).
+    :raises PluginError: if the law or reference cannot be loaded.
 
     ``samples.csv`` columns: ``t_s, q_target_rad, q_rad, q_dot_rad_s, theta_d_rad,
-    theta_d_dot_rad_s, theta_rad, theta_dot_rad_s``, then the law's terms (RISE: ``e1_rad,
-    e2_rad_s``; SGC/OGC: ``e_rad, gravity_nm``; ESC: ``q_bar_rad, newton_iterations``), then
-    ``tau_demand_nm, tau_cmd_nm``.
+    theta_d_dot_rad_s, theta_rad, theta_dot_rad_s``, then the law's ``log_columns`` (RISE:
+    ``e1_rad, e2_rad_s``; SGC/OGC: ``e_rad, gravity_nm``; ESC: ``q_bar_rad, newton_iterations``),
+    then ``tau_demand_nm, tau_cmd_nm``. ``q_target_rad`` is the link reference q_d.
     """
 
     node_ids = (1,)
     feedback_role = "encoders"
+    #: The law of ``run.plant = "sea"`` when ``run.law`` is not given.
+    default_law = "rise-fir"
 
-    def __init__(self, law_name: str, task: SeaTask, tables: dict[str, Any], period_s: float) -> None:
-        if law_name not in SEA_LAWS:
-            raise ValueError(f"unknown SEA law {law_name!r} (valid: {', '.join(SEA_LAWS)})")
-        self.law_name = law_name
+    @staticmethod
+    def planner_for(law_cls: type, planner: str | None) -> str:
+        """The planner a run of *law_cls* uses (``planner`` given, else the law's, else the default)."""
+        return planner or getattr(law_cls, "planner", None) or DEFAULT_PLANNER
+
+    @classmethod
+    def tables_for(cls, law_cls: type, planner: str | None, reference_cls: type | None) -> dict[str, type]:
+        """``[controller.<name>]`` -> dataclass, every table a run reads beside ``[controller.sea]``:
+        the planner's (none with a reference), the reference's, the law's."""
+        out: dict[str, type] = {}
+        if reference_cls is not None:
+            params = getattr(reference_cls, "Params", None)
+            if params is not None:
+                out["reference"] = params
+        else:
+            out.update(PLANNERS[cls.planner_for(law_cls, planner)])
+        out.update(law_tables(law_cls))
+        return out
+
+    def __init__(
+        self,
+        law: str | type,
+        task: SeaTask,
+        tables: dict[str, Any],
+        period_s: float,
+        *,
+        planner: str | None = None,
+        reference: str | type | None = None,
+        name: str | None = None,
+    ) -> None:
+        law_cls = load_law(law) if isinstance(law, str) else law
+        #: How the run named the law (its spec), in messages and faults.
+        self.law_name = name or (law if isinstance(law, str) else f"{law_cls.__module__}:{law_cls.__qualname__}")
         self.task = task
         self.period_s = period_s
-        k, g = task.stiffness_nm_per_rad, task.gravity_nm
-        self._traj: BaseTrajectoryParams | None = tables.get("trajectory")
         self._impulses: Impulses | None = None
-        self._fir: FirParams | None = tables.get("fir")
-        self._excitation: ExcitationParams | None = tables.get("excitation")
-        if law_name in _REGULATORS:
-            gains = tables[law_name]
-            self.law = _REGULATORS[law_name](gains, k, g, task.target_rad)
-            motion_end = SET_POINT_WINDOW_S
-        elif self._excitation is not None:
-            self.law = RiseLaw(tables["rise"], k, period_s)
-            motion_end = self._excitation.motion_end_s
+        self._traj: BaseTrajectoryParams | None = tables.get("trajectory")
+        self._fir: FirParams | None = None
+        self._excitation: ExcitationParams | None = None
+        self._reference: Any = None
+        target: float | None = task.target_rad
+        if reference is not None:
+            ref_cls = load_reference(reference) if isinstance(reference, str) else reference
+            params = tables.get("reference") if getattr(ref_cls, "Params", None) is not None else None
+            self._reference = ref_cls(params, period_s)
+            self.planner_name = "reference"
+            motion_end = getattr(self._reference, "motion_end_s", None)
+            target = None if motion_end is None else float(self._reference(motion_end)[0][0])
         else:
-            self.law = RiseLaw(tables["rise"], k, period_s)
-            if self._fir is not None:
-                self._coeffs = fir_coefficients(self._fir)
-                self._impulses = tuple((c, n * self._fir.spacing_s) for n, c in enumerate(self._coeffs))
-            elif "zvdd" in tables:
-                self._impulses = zvdd_impulses(tables["zvdd"])
-            else:
-                self._impulses = ((1.0, 0.0),)
-            motion_end = 2.0 * self._traj.accel_time_s + max(t for _a, t in self._impulses)  # type: ignore[union-attr]  # shaped laws have both
-        self.columns = _BASE_COLUMNS + tuple(self.law.log_columns) + ("tau_demand_nm", "tau_cmd_nm")
+            self.planner_name = self.planner_for(law_cls, planner)
+            if self.planner_name not in PLANNERS:
+                raise ValueError(f"unknown SEA planner {self.planner_name!r} (valid: {', '.join(PLANNERS)})")
+            motion_end = self._plan_tables(tables)
+        self.law = LawGuard(build_law(law_cls, tables, period_s, task), self.law_name, 1)
+        self.columns = _BASE_COLUMNS + self.law.log_columns + ("tau_demand_nm", "tau_cmd_nm")
         self.limiter = TorqueLimiter(task.torque_limit_nm)
         self.limiters = (self.limiter,)
         self.motor = UnwrappedAngle(task.motor_counts_per_rev, 1 << 32, signed_raw=True)
@@ -171,7 +200,7 @@ class SeaApp(App):
             JointSpec(
                 name="link",
                 node=1,
-                target_rad=task.target_rad,
+                target_rad=target,
                 motion_end_s=motion_end,
                 position_col="q_rad",
                 reference_col="q_target_rad",
@@ -182,9 +211,29 @@ class SeaApp(App):
         )
         self.reset()
 
+    def _plan_tables(self, tables: dict[str, Any]) -> float:
+        """Read the planner's tables; the time its motion ends (s)."""
+        name = self.planner_name
+        if name == "excitation":
+            excitation: ExcitationParams = tables["excitation"]
+            self._excitation = excitation
+            return excitation.motion_end_s
+        if name == "none":
+            return SET_POINT_WINDOW_S
+        if name == "fir":
+            self._fir = tables["fir"]
+            self._coeffs = fir_coefficients(self._fir)
+            self._impulses = tuple((c, n * self._fir.spacing_s) for n, c in enumerate(self._coeffs))
+        elif name == "zvdd":
+            self._impulses = zvdd_impulses(tables["zvdd"])
+        else:
+            self._impulses = ((1.0, 0.0),)
+        traj: BaseTrajectoryParams = tables["trajectory"]
+        return 2.0 * traj.accel_time_s + max(t for _a, t in self._impulses)
+
     @property
     def impulses(self) -> Impulses | None:
-        """The shaper's impulse train (``None`` for a set-point regulator)."""
+        """The shaper's impulse train (``None`` without a shaped trajectory)."""
         return self._impulses
 
     def reset(self) -> None:
@@ -194,36 +243,28 @@ class SeaApp(App):
         self.link.reset()
         self.estimator.reset()
         self.ticks_done = 0
-        self.planner: ImpulseShaper | ConstantReference | ExcitationPlanner | None = None
+        self.planner: _Planner | None = None
         self.plausibility.reset()
 
-    def _make_planner(self, theta0: float) -> ImpulseShaper | ConstantReference | ExcitationPlanner:
+    def _make_planner(self, theta0: float) -> _Planner:
+        task = self.task
+        if self._reference is not None:
+            return SeaMotorReference(self._reference, task.stiffness_nm_per_rad, task.gravity_nm)
         if self._excitation is not None:
-            return ExcitationPlanner(theta0, self.task.motor_target_rad, self._excitation)
+            return ExcitationPlanner(theta0, task.motor_target_rad, self._excitation)
         if self._impulses is None:
-            return ConstantReference(self.law.theta_p)
+            return ConstantReference(task.motor_target_rad)
         traj = self._traj
-        assert traj is not None  # a shaped law always has its trajectory table
-        base = BangBangTrajectory(theta0, self.task.motor_target_rad, traj.accel_time_s)
+        assert traj is not None  # a shaped planner always has its trajectory table
+        base = BangBangTrajectory(theta0, task.motor_target_rad, traj.accel_time_s)
         if self._fir is not None:
             return FirPlanner(base, self._coeffs, self._fir.spacing_s, base.duration_s)
         return ImpulseShaper(base, self._impulses, base.duration_s)
 
     def diagnostics(self) -> dict[str, object]:
-        """ESC's Newton-Raphson counters (empty for the other laws)."""
-        law = self.law
-        if isinstance(law, EscLaw):
-            return {
-                "esc_newton": {
-                    "ticks": self.ticks_done,
-                    "total_iterations": law.total_iterations,
-                    "max_iterations": law.max_iterations_seen,
-                    "non_converged": law.non_converged,
-                    "tolerance_rad": law.gains.tolerance_rad,
-                    "cap": law.gains.max_iterations,
-                }
-            }
-        return {}
+        """The law's own counters, if it has any (``diagnostics()``; ESC: its Newton-Raphson)."""
+        diagnostics = getattr(self.law.law, "diagnostics", None)
+        return dict(diagnostics()) if diagnostics is not None else {}
 
     def tick(self, k: int, t_s: float, feedback: dict[int, tuple[Value, ...]]) -> tuple[list[float], tuple[float, ...]]:
         motor_raw, load_raw = feedback[1][ENCODERS_MOTOR_POSITION], feedback[1][ENCODERS_LOAD_POSITION]
@@ -233,24 +274,19 @@ class SeaApp(App):
         self.motor.commit()
         self.link.commit()
         self.plausibility.accept(k, (theta, q))
-        if self.planner is None:
-            self.planner = self._make_planner(theta)
+        planner = self.planner
+        if planner is None:
+            planner = self.planner = self._make_planner(theta)
         theta_dot, q_dot = self.estimator.update([theta, q], elapsed)
-        theta_d, theta_d_dot, _ = self.planner(t_s)
-        demand = self.law.update(theta_d, theta_d_dot, theta, theta_dot, q)
+        theta_d, theta_d_dot, _ = planner(t_s)
+        if self._reference is not None:
+            q_d, q_d_dot = planner.q_d, planner.q_d_dot  # type: ignore[attr-defined]  # SeaMotorReference
+        else:
+            q_d, q_d_dot = self.task.target_rad, 0.0
+        x = SeaInput(t_s, theta, theta_dot, q, q_dot, theta_d, theta_d_dot, q_d, q_d_dot)
+        law = self.law
+        demand = law.scalar(k, x)
         cmd = self.limiter(demand)
         self.ticks_done = k + 1
-        row = (
-            t_s,
-            self.task.target_rad,
-            q,
-            q_dot,
-            theta_d,
-            theta_d_dot,
-            theta,
-            theta_dot,
-            *self.law.log_row(),
-            demand,
-            cmd,
-        )
+        row = (t_s, q_d, q, q_dot, theta_d, theta_d_dot, theta, theta_dot, *law.log_row(), demand, cmd)
         return [cmd], row

@@ -31,10 +31,11 @@ from canrig.dbc.canopen import NMT, Controlword
 from canrig.dbc.codec import get_codec
 from canrig.dbc.e2e import sync_counter
 from canrig.dbc.schedule import cyclic_schedule
-from canrig.firmware_py.apps import APPS, laws_for
+from canrig.firmware_py.apps import APPS
 from canrig.firmware_py.config import build_app
 from canrig.firmware_py.decode import FeedbackFrames
 from canrig.firmware_py.encode import CommandFrames
+from canrig.firmware_py.laws.registry import laws_for
 from canrig.rig_sim.integrate import integrate
 from canrig.rig_sim.node import RigNode
 from canrig.tools.bench.lockstep import PAIRS, _lockstep_run, _min, _now, _per

@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from canrig.firmware_py.apps import APPS, laws_for
+from canrig.firmware_py.apps import APPS
+from canrig.firmware_py.apps.sea import PLANNERS
 from canrig.tools.bus.server import RELAYS
 from canrig.tools.cli.common import (
     Progress,
@@ -43,12 +44,30 @@ pre-flight check, 130 interrupted (the run folder is still written).
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
-    all_laws = sorted({law for plant in APPS for law in laws_for(plant)})
     p = subparsers.add_parser(
         "run", help="run one experiment", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument("--plant", choices=sorted(APPS), help="plant the rig simulates (default: sea)")
-    p.add_argument("--law", choices=all_laws, help="control law (default: the plant's first, rise-fir for sea)")
+    p.add_argument(
+        "--law",
+        metavar="LAW",
+        help="control law: a registered name (canrig.laws: rise-fir, rise-zvdd, rise, sgc, ogc, esc, identify for "
+        "sea; atan, tanh, linear for arm2; and any installed package's), FILE.py:CLASS or MODULE:CLASS "
+        "(default: the plant's, rise-fir for sea, atan for arm2)",
+    )
+    p.add_argument(
+        "--planner",
+        choices=tuple(PLANNERS),
+        help="SEA: where the law's motor reference comes from: fir (paper A's FIR-DF-shaped base trajectory), "
+        "zvdd, step (the bare base trajectory), none (the set point), excitation (canrig identify's); "
+        "default: the law's own, else fir",
+    )
+    p.add_argument(
+        "--reference",
+        metavar="SPEC",
+        help="a reference plug-in, FILE.py:CLASS, MODULE:CLASS or a name in canrig.references: the arm's "
+        "joint references (default paper-b), or the SEA link's reference instead of a planner",
+    )
     p.add_argument(
         "--mode",
         choices=MODES,
@@ -213,6 +232,8 @@ def _main(args: argparse.Namespace) -> int:
     overrides = {
         "plant": args.plant,
         "law": args.law,
+        "planner": args.planner,
+        "reference": args.reference,
         **topology_overrides(args),
         "duration_s": args.duration,
         "rate_hz": args.rate,

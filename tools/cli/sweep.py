@@ -49,7 +49,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
         action="append",
         dest="laws",
         metavar="LAW",
-        help="a law to sweep, repeatable (default: the plant's first)",
+        help="a law to sweep, repeatable: a registered name (canrig.laws), FILE.py:CLASS or MODULE:CLASS "
+        "(default: the plant's default law, rise-fir for sea); a plug-in law on a paper plant draws that "
+        "plant's parameter distributions",
     )
     p.add_argument("--runs", type=nonneg_int, default=100, metavar="N", help="drawn plants (default 100)")
     p.add_argument("--seed", type=nonneg_int, default=0, metavar="S", help="seed of the sweep (default 0)")
@@ -99,11 +101,11 @@ class _Bar:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from canrig.firmware_py.apps import laws_for
+    from canrig.firmware_py.apps import default_law
     from canrig.tools.sweep import run_sweep
     from canrig.tools.sweep.report import summary_table
 
-    laws = tuple(args.laws or (laws_for(args.plant)[0],))
+    laws = tuple(args.laws or (default_law(args.plant),))
     if args.workers < 1:
         from canrig.tools.cli.common import UsageError
 

@@ -9,17 +9,19 @@ a run exactly.
 from __future__ import annotations
 
 import copy
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
 import tomli_w
 
-from canrig.firmware_py.apps import APPS, laws_for
+from canrig.firmware_py.apps import APPS, default_law
 from canrig.firmware_py.config import ControllerSetup, controller_setup_from_doc
 from canrig.rig_sim.config import RigSetup, rig_setup_from_doc
 from canrig.runtime.configfile import ConfigError, ParamError, bind, locate, read_toml, require, to_table
 from canrig.runtime.faultbus import parse_fault
+from canrig.runtime.plugins import source_file, source_sha256
 
 __all__ = ["BUSES", "MODES", "Resolved", "RunParams", "resolve", "resolve_doc", "write_config"]
 
@@ -45,8 +47,24 @@ class RunParams:
     #: The plant the rig simulates: ``sea`` (paper A's series elastic actuator) or ``arm2``
     #: (paper B's two-link arm).
     plant: str = "sea"
-    #: The control law; the plant's first law when only ``plant`` is given.
+    #: The control law: a registered name (``canrig.laws``: paper A's ``rise-fir``, ``rise-zvdd``,
+    #: ``rise``, ``sgc``, ``ogc``, ``esc``, ``identify``; paper B's ``atan``, ``tanh``, ``linear``),
+    #: ``FILE.py:CLASS`` or ``MODULE:CLASS`` (docs/running.md, "Your own law"); the plant's default
+    #: law (``rise-fir``, ``atan``) when only ``plant`` is given.
     law: str = "rise-fir"
+    #: SEA: where the law's motor reference comes from: ``fir``, ``zvdd``, ``step`` (the base
+    #: trajectory, shaped or bare), ``none`` (the set point theta_f), ``excitation``; ``""``: the
+    #: law's own (paper A's laws name theirs), else ``fir``. Not for the arm.
+    planner: str = ""
+    #: A reference plug-in (``FILE.py:CLASS``, ``MODULE:CLASS`` or a name in
+    #: ``canrig.references``): the arm's joint references (``""``: ``paper-b``), or the SEA's link
+    #: reference instead of a planner.
+    reference: str = ""
+    #: Written by canrig: the file defining a law that is not canrig's own ("" otherwise).
+    law_source: str = ""
+    #: Written by canrig: SHA-256 of that file when the run started (a replay can tell that the law
+    #: changed since).
+    law_source_sha256: str = ""
     #: ``lockstep``: SYNC k+1 as soon as command k is out; ``realtime``: SYNC k at t0 + k period.
     mode: Literal["lockstep", "realtime"] = "lockstep"
     #: Transport (see :data:`BUSES`); when not given: ``direct`` with an in-process rig,
@@ -77,12 +95,6 @@ class RunParams:
 
     def __post_init__(self) -> None:
         require(self.plant in APPS, "plant", self.plant, f"must be one of {', '.join(sorted(APPS))}")
-        require(
-            self.law in laws_for(self.plant),
-            "law",
-            self.law,
-            f"must be one of {', '.join(laws_for(self.plant))} for plant {self.plant}",
-        )
         require(self.duration_s > 0, "duration_s", self.duration_s, "must be > 0")
         require(10.0 <= self.rate_hz <= 10000.0, "rate_hz", self.rate_hz, "must be in [10, 10000] Hz")
         require(self.seed >= 0, "seed", self.seed, "must be >= 0")
@@ -172,16 +184,27 @@ def _resolve(
         if value is not None:
             run_table[key] = value
     if "plant" in run_table and "law" not in run_table and run_table["plant"] in APPS:
-        run_table["law"] = laws_for(run_table["plant"])[0]
+        run_table["law"] = default_law(run_table["plant"])
     _default_topology(run_table)
     run = bind(RunParams, run_table, name="run", file=config_file, source=source)
     doc["run"] = to_table(run)
     rig = rig_setup_from_doc(doc, file=config_file, source=source)
     ctrl = controller_setup_from_doc(doc, file=config_file, source=source)
+    run = _with_law_source(run, ctrl.law_cls)
     full = {"run": to_table(run)}
     full.update(rig.to_doc())
     full.update(ctrl.to_doc())
     return Resolved(run=run, rig=rig, controller=ctrl, doc=full)
+
+
+def _with_law_source(run: RunParams, law_cls: type | None) -> RunParams:
+    """*run* with ``law_source`` and its hash for a law that is not canrig's own."""
+    if law_cls is None or law_cls.__module__.startswith("canrig."):
+        return dataclasses.replace(run, law_source="", law_source_sha256="")
+    path = source_file(law_cls)
+    return dataclasses.replace(
+        run, law_source=str(path.resolve()) if path else "", law_source_sha256=source_sha256(law_cls)
+    )
 
 
 def _default_topology(run: dict[str, Any]) -> None:

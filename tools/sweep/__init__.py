@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from canrig.firmware_py.apps import laws_for
 from canrig.runtime.errors import CanrigError
 from canrig.tools.run.config import resolve
 from canrig.tools.sweep.draw import DISTRIBUTIONS
@@ -65,19 +64,24 @@ def run_sweep(
     """Run the sweep and write ``runs.csv``, ``sweep.json`` and ``sweep.png`` into *out_dir*.
 
     :param progress: called as ``progress(done, runs, elapsed_s)`` after every finished index.
-    :raises SweepError: for laws that are not the plant's, or ``runs < 1``.
+    :raises SweepError: for no law, or ``runs < 1``.
     :raises ClusterError: when the Dask cluster cannot be used.
-    :raises ConfigError: for a bad *config*.
+    :raises ConfigError: for a bad *config*, or a law that cannot be loaded or is not for the plant.
     """
     if runs < 1:
         raise SweepError(f"--runs {runs}: must be >= 1")
-    valid = laws_for(plant)
-    bad = [law for law in laws if law not in valid]
-    if bad or not laws:
-        raise SweepError(f"--law {', '.join(bad) or '(none)'}: plant {plant} has {', '.join(valid)}")
+    if not laws:
+        raise SweepError("--law: give at least one law")
+    if plant not in DISTRIBUTIONS:
+        raise SweepError(
+            f"--plant {plant}: canrig sweep draws the stated uncertainty of paper A's SEA (sea) and paper B's arm "
+            f"(arm2) only; plant {plant} has no parameter distributions"
+        )
     overrides: dict[str, Any] = {"plant": plant, "law": laws[0], "mode": "lockstep", "rig": "inproc", "bus": "direct"}
     if duration_s is not None:
         overrides["duration_s"] = duration_s
+    for law in laws[1:]:  # every law through the one registry: a bad spec fails here, naming it
+        resolve(config, {**overrides, "law": law})
     base = resolve(config, overrides).doc
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()

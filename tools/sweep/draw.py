@@ -89,8 +89,11 @@ def draw(plant: str, nominal: dict[str, Any], seed: int, index: int) -> dict[str
     """The drawn values of run *index*: ``{key: value}`` for every distribution of *plant*.
 
     :param nominal: the plant's table (``[rig.<plant>]``) merged with ``[rig]``'s keys.
-    :raises KeyError: for a plant without distributions.
+    :raises ValueError: for a plant without distributions (the sweep is specific to the papers'
+        plants; a plug-in law on one of them draws that plant's).
     """
+    if plant not in DISTRIBUTIONS:
+        raise ValueError(f"plant {plant!r} has no sweep distributions (canrig sweep: {', '.join(DISTRIBUTIONS)} only)")
     rng = _rng(seed, index)
     groups: dict[str, float] = {}
     out: dict[str, float] = {}

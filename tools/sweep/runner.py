@@ -86,7 +86,7 @@ def run_index(base: dict[str, Any], laws: tuple[str, ...], seed: int, index: int
     drawn = draw(plant, nominal, seed, index)
     rseed = run_seed(seed, index)
     extra: dict[str, float] = {}
-    if plant == "sea":
+    if plant == "sea":  # paper A's SEA: the drawn plant's link frequency (draw.py: the papers' plants only)
         p = {**nominal, **drawn}
         extra["link_frequency_rad_s"] = link_frequency_rad_s(p, float(base["controller"]["sea"]["target_rad"]))
     rows = []
