@@ -44,6 +44,7 @@ from canrig.firmware_py.encode import CommandFrames
 from canrig.firmware_py.errors import DriveFault, StartupRefused, WatchdogTimeout
 from canrig.firmware_py.result import FrameSink, LoopResult, RowSink
 from canrig.firmware_py.startup import StartupSequence
+from canrig.firmware_py.stats import Histogram
 from canrig.firmware_py.supervisor import Phase, Supervisor
 from canrig.runtime.faults import Fault, FaultReason
 
@@ -137,6 +138,10 @@ class ControlLoop(StartupSequence):
         self.rx = FeedbackFrames(app.node_ids, codec)
         self._sdo = self._sdo_clients()
         self.supervisor = Supervisor(app.node_ids)
+        #: The application's compute time per tick (decode to limited command, the law included),
+        #: on the perf clock: the law's cost, whatever the loop's own clock is (LoopResult.app_us).
+        self.app_time = Histogram()
+        self._perf = time.perf_counter
         self.result = LoopResult(columns=app.columns)
         if samples is not None:
             self.result.rows = samples
@@ -270,12 +275,14 @@ class ControlLoop(StartupSequence):
         reason = "missing"
         self._consumed = True
         if have_feedback:
+            t0 = self._perf()
             try:
                 torques, row = self.app.tick(k, k * self.period_s, self._feedback)
             except FrameError as exc:  # implausible sample; the application's state is untouched
                 res.frames_rejected[exc.reason] += 1
                 reason = exc.reason
             else:
+                self.app_time.add(self._perf() - t0)
                 self._held = 0
                 self._last_torques = torques
                 self._send_commands(k, torques, counter)
@@ -400,6 +407,7 @@ class ControlLoop(StartupSequence):
             finally:
                 self._release()
             res.faults = list(sup.faults)
+            res.app_us = self.app_time.summary_us()
         return res
 
 

@@ -64,6 +64,9 @@ class LoopResult:
     held_ticks: int = 0
     interrupted: bool = False
     refused: str | None = None
+    #: The application's compute time per tick (us: ``p50``, ``p99``, ``p999``, ``max``, ``n``),
+    #: measured by the loop on the perf clock; ``None`` before the run ends.
+    app_us: dict[str, Any] | None = None
     #: Real-time statistics (``lateness_us``, ``compute_us``, ``roundtrip_us``, ...); ``None`` in lockstep.
     loop: dict[str, Any] | None = None
 

@@ -64,7 +64,7 @@ sends the limit, counted in ``limit_hits``); the plausibility checks and every w
 unchanged; an exception, a NaN or an infinity from ``update()`` is a safe stop (zero torque,
 drives disabled) with a fault naming the law, the tick and the exception (``canrig run`` exit
 status 1). The time the application takes per tick (decode to limited command, the law included)
-is in ``metrics.json`` (``law.compute_us``: p50, p99, max), measured by the loop around the
+is in ``metrics.json`` (``law_compute.compute_us``: p50, p99, max), measured by the loop around the
 application on the ``perf_counter`` clock; a real-time run warns when its p99 exceeds a quarter
 of the period.
 

@@ -21,7 +21,7 @@ from canrig.tools.cli.common import (
 from canrig.tools.run.config import BUSES, MODES, RIGS, resolve
 from canrig.tools.trace.recorder import trace_format
 
-__all__ = ["add_process_arguments", "add_subparser", "cpu_spec", "run_and_report"]
+__all__ = ["add_process_arguments", "add_subparser", "compute_warning", "cpu_spec", "run_and_report"]
 
 DESCRIPTION = """\
 Run one experiment: the controller (firmware_py) against the rig (rig_sim), every frame between
@@ -37,6 +37,12 @@ Before the drives are enabled the controller runs its pre-flight checks: for the
 saturated laws (atan, tanh) the a-priori torque bound of paper B's eq. 4 must stay within each
 drive's limit, or the run is refused (exit 2, naming joint, bound and limit); --force runs it
 anyway.
+
+--law takes any law of the registry: a registered name (canrig.laws, the papers' laws included),
+FILE.py:CLASS or MODULE:CLASS (docs/running.md, "Your own law"). Around every law the limiter
+clamps the demand, the plausibility checks and watchdogs apply; an exception, a NaN or an
+infinity from the law is a safe stop (exit 1) naming the law, the tick and the exception. A
+real-time run warns when the application's p99 compute time exceeds a quarter of the period.
 
 Exit status: 0 success, 1 the run faulted, 2 bad arguments or configuration, or refused by a
 pre-flight check, 130 interrupted (the run folder is still written).
@@ -215,6 +221,9 @@ def run_and_report(
     if not quiet and outcome.result.refused is None:
         print(format_metrics(outcome.metrics))
     print(f"run folder: {outcome.out_dir}")
+    warning = compute_warning(outcome.metrics, resolved.run.mode, resolved.run.period_s)
+    if warning:
+        print(f"canrig: warning: {warning}", file=sys.stderr)
     if outcome.result.refused is not None:
         print(f"canrig: error: refused to start: {outcome.result.refused}", file=sys.stderr)
     elif outcome.result.faulted:
@@ -226,6 +235,19 @@ def run_and_report(
     elif outcome.result.interrupted:
         print(f"canrig: interrupted after {outcome.result.ticks} ticks; run folder written", file=sys.stderr)
     return outcome.exit_code
+
+
+def compute_warning(metrics: dict[str, Any], mode: str, period_s: float) -> str | None:
+    """A real-time run whose application p99 compute time exceeds a quarter of the period: the
+    sentence saying so (``None`` otherwise, and always in lockstep, where time does not count)."""
+    compute = (metrics.get("law_compute") or {}).get("compute_us") or {}
+    p99 = compute.get("p99")
+    if mode != "realtime" or p99 is None or p99 <= period_s * 1e6 / 4:
+        return None
+    return (
+        f"law {metrics.get('law')}: p99 compute time {p99:.1f} us per tick exceeds a quarter of the "
+        f"{period_s * 1e6:g} us period; the loop may miss deadlines (metrics.json law_compute)"
+    )
 
 
 def _main(args: argparse.Namespace) -> int:

@@ -191,10 +191,19 @@ def _resolve(
     rig = rig_setup_from_doc(doc, file=config_file, source=source)
     ctrl = controller_setup_from_doc(doc, file=config_file, source=source)
     run = _with_law_source(run, ctrl.law_cls)
-    full = {"run": to_table(run)}
+    full = {"run": _run_table(run)}
     full.update(rig.to_doc())
     full.update(ctrl.to_doc())
     return Resolved(run=run, rig=rig, controller=ctrl, doc=full)
+
+
+#: ``[run]`` keys written only when set: a paper law's run writes the ``config.toml`` it always did.
+_OPTIONAL = ("planner", "reference", "law_source", "law_source_sha256")
+
+
+def _run_table(run: RunParams) -> dict[str, Any]:
+    """``[run]`` as ``config.toml`` stores it: every key but the unset :data:`_OPTIONAL` ones."""
+    return {k: v for k, v in to_table(run).items() if not (k in _OPTIONAL and v == "")}
 
 
 def _with_law_source(run: RunParams, law_cls: type | None) -> RunParams:

@@ -70,6 +70,11 @@ def build_metrics(
         "trace": trace,
         "rig": rig,
         "joints": [joint_metrics(result.columns, result.rows, j) for j in joints],
+        "law_compute": {
+            "law": run.law,
+            **({"source": run.law_source, "source_sha256": run.law_source_sha256} if run.law_source else {}),
+            "compute_us": getattr(result, "app_us", None),
+        },
         **({"loop": result.loop} if result.loop is not None else {}),
     }
 
