@@ -103,7 +103,7 @@ def _known_tables(tables: dict[str, type]) -> set[str]:
         known.update(planner)
     for name in names(LAW_GROUP):
         try:
-            known.update(law_tables(load(name, LAW_GROUP)))
+            known.update(law_tables(load(name, LAW_GROUP, kind="law")))
         except PluginError:
             continue
     return known

@@ -40,7 +40,11 @@ def test_unknown_law_exits_2():
     assert res.returncode == 2
     line = res.stderr.strip()
     assert "\n" not in line and "Traceback" not in line
-    assert "run.law: no law named 'pid'" in line and "rise-fir" in line and "FILE.py:CLASS" in line
+    assert (
+        "run.law: law 'pid': no such name in entry-point group canrig.laws" in line
+        and "rise-fir" in line
+        and "FILE.py:CLASS" in line
+    )
 
 
 def test_config_error_names_file_line_key_and_condition(tmp_path):

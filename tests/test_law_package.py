@@ -56,4 +56,4 @@ def test_pip_installed_package_registers_a_law_and_a_reference(tmp_path):
         [sys.executable, "-m", "canrig.tools.cli.main", "run", "--law", "demo-pd", "--duration", "0.1"],
         capture_output=True, text=True, timeout=120, cwd=tmp_path,
     )  # fmt: skip
-    assert other.returncode == 2 and "no law named 'demo-pd'" in other.stderr
+    assert other.returncode == 2 and "law 'demo-pd': no such name" in other.stderr

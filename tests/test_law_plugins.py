@@ -91,7 +91,7 @@ def test_law_spec_errors_are_config_errors_naming_the_line(tmp_path):
         resolve(cfg)
     cfg.write_text('[run]\nlaw = "./no_such_law.py:PD"\n')
     with pytest.raises(
-        ConfigError, match=r"c\.toml:2: run\.law: './no_such_law\.py:PD': file ./no_such_law\.py not found"
+        ConfigError, match=r"c\.toml:2: run\.law: law './no_such_law\.py:PD': no file ./no_such_law\.py"
     ):
         resolve(cfg)
     with pytest.raises(ConfigError, match=r"run\.planner = 'fir': plant arm2 has no planner"):

@@ -1,94 +1,70 @@
-"""The plug-in loader: a class from ``FILE.py:CLASS``, ``module:CLASS`` or an entry-point name, and one
-line naming the spec for everything that can go wrong."""
+"""One registry for every law (firmware_py/laws/registry.py): canrig's own laws are entry points
+of canrig.laws like any package's; a law from a file is checked against the protocol and its
+source is hashed; errors are one line naming the spec (the loader itself: tests/test_plugins.py)."""
 
 from __future__ import annotations
 
-import sys
-import textwrap
+import hashlib
 
 import pytest
 
-from canrig.runtime.errors import CanrigError, PluginError
-from canrig.runtime.plugins import is_file_spec, load, names
+from canrig.firmware_py.apps import APPS, default_law
+from canrig.firmware_py.laws.registry import LAW_GROUP, law_tables, laws_for, load_law, source_sha256
+from canrig.firmware_py.plan.references import load_reference
+from canrig.runtime.plugins import PluginError, names
 
-GROUP = "canrig.plants"
-
-
-def _write(path, text):
-    path.write_text(textwrap.dedent(text), encoding="utf-8")
-    return path
+PAPER_A = ("esc", "identify", "ogc", "rise", "rise-fir", "rise-zvdd", "sgc")
+PAPER_B = ("atan", "linear", "tanh")
 
 
-def test_a_file_spec_loads_its_class_once_under_a_stable_module_name(tmp_path, monkeypatch):
-    _write(
-        tmp_path / "my_plant.py",
-        """
-        from dataclasses import dataclass
+def test_canrig_registers_its_own_laws_by_entry_point():
+    registered = names(LAW_GROUP)
+    assert set(PAPER_A + PAPER_B) <= set(registered)
+    assert load_law("rise-fir").__module__ == "canrig.firmware_py.laws.paper_a"
+    assert load_law("atan").__module__ == "canrig.firmware_py.laws.paper_b"
+    assert "paper-b" in names("canrig.references")
+    assert load_reference("paper-b").__module__ == "canrig.firmware_py.plan.references"
 
-        @dataclass(frozen=True)
-        class Params:
-            gain: float = 2.0
 
-        class Mine:
-            Params = Params
-        """,
+def test_laws_for_a_plant_come_from_the_registry_and_the_default_is_registered():
+    assert set(PAPER_A) <= set(laws_for("sea")) and not set(PAPER_B) & set(laws_for("sea"))
+    assert set(PAPER_B) <= set(laws_for("arm2")) and not set(PAPER_A) & set(laws_for("arm2"))
+    for plant in APPS:
+        assert default_law(plant) in laws_for(plant)
+
+
+def test_the_papers_laws_keep_their_tables():
+    assert law_tables(load_law("rise-fir")) == {"rise": load_law("rise-fir").tables["rise"]}
+    assert set(law_tables(load_law("atan"))) == {"pseudo_velocity", "atan"}
+
+
+def test_a_law_from_a_file_and_its_source_hash(tmp_path):
+    f = tmp_path / "my_law.py"
+    f.write_text(
+        "from dataclasses import dataclass\n@dataclass(frozen=True)\nclass P:\n    kp: float = 1.0\n"
+        "class PD:\n    Params = P\n    def __init__(self, p, t): pass\n    def reset(self): pass\n"
+        "    def update(self, x): return 0.0\n"
     )
-    monkeypatch.chdir(tmp_path)
-    cls = load("my_plant.py:Mine", GROUP)
-    assert cls.__name__ == "Mine" and cls.Params().gain == 2.0
-    assert load(f"{tmp_path}/my_plant.py:Mine", GROUP) is cls  # relative and absolute: the same file
-    assert cls.__module__.startswith("canrig_plugin_my_plant_") and sys.modules[cls.__module__].Mine is cls
-    assert is_file_spec("my_plant.py:Mine") and not is_file_spec("pkg.mod:Mine") and not is_file_spec("sea")
-
-
-def test_a_module_spec_imports_the_module_and_follows_a_dotted_class(tmp_path, monkeypatch):
-    pkg = tmp_path / "userpkg_plugins_test"
-    pkg.mkdir()
-    (pkg / "__init__.py").write_text("")
-    _write(pkg / "plants.py", "class Outer:\n    class Inner:\n        pass\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    assert load("userpkg_plugins_test.plants:Outer.Inner", GROUP).__qualname__ == "Outer.Inner"
-
-
-def test_a_plain_name_comes_from_the_entry_point_group():
-    assert {"sea", "arm2"} <= set(names(GROUP))
-    from canrig.rig_sim.plants.sea import SeaPlant
-
-    assert load("sea", GROUP) is SeaPlant
+    cls = load_law(f"{f}:PD")
+    assert law_tables(cls) == {"law": cls.Params}
+    assert source_sha256(cls) == hashlib.sha256(f.read_bytes()).hexdigest()
 
 
 @pytest.mark.parametrize(
-    ("spec", "expected"),
+    "body,needle",
     [
-        ("missing.py:X", "plant 'missing.py:X': no file missing.py"),
-        ("bad.py:X", "plant 'bad.py:X': importing bad.py failed: SyntaxError"),
-        ("raises.py:X", "plant 'raises.py:X': importing raises.py failed: RuntimeError: no torque today"),
-        ("good.py:Nope", "plant 'good.py:Nope': good.py has no class 'Nope'"),
-        ("good.py:VALUE", "plant 'good.py:VALUE': 3 is not a class"),
-        ("good.py:Good", "plant 'good.py:Good': class Good has no 'derivatives' (the plant protocol needs it)"),
-        ("no_such_pkg_xyz.mod:X", "plant 'no_such_pkg_xyz.mod:X': no module named 'no_such_pkg_xyz'"),
-        ("json:Nope", "plant 'json:Nope': json has no class 'Nope'"),
-        ("pendulum2", "plant 'pendulum2': no such name in entry-point group canrig.plants (registered: "),
-        (":X", "plant ':X': expected FILE.py:CLASS, module:CLASS or a name registered in canrig.plants"),
-        ("good.py:", "plant 'good.py:': expected FILE.py:CLASS"),
+        ("class PD:\n    def reset(self): pass\n", "class PD has no 'update'"),
+        ("class PD:\n    Params = 3\n    def reset(self): pass\n    def update(self, x): return 0\n", "Params must be"),
     ],
 )
-def test_every_failure_is_one_line_naming_the_spec(tmp_path, monkeypatch, spec, expected):
-    _write(tmp_path / "bad.py", "def broken(:\n")
-    _write(tmp_path / "raises.py", "raise RuntimeError('no torque today')\n")
-    _write(tmp_path / "good.py", "VALUE = 3\n\nclass Good:\n    node_ids = (1,)\n")
-    monkeypatch.chdir(tmp_path)
-    with pytest.raises(PluginError) as err:
-        load(spec, GROUP, kind="plant", members=("node_ids", "derivatives"))
-    text = str(err.value)
-    assert text.startswith(expected) and "\n" not in text
-    assert isinstance(err.value, CanrigError) and err.value.exit_code == 2
+def test_a_class_that_is_not_a_law_is_refused(tmp_path, body, needle):
+    f = tmp_path / "law.py"
+    f.write_text(body)
+    with pytest.raises(PluginError) as exc:
+        load_law(f"{f}:PD")
+    assert "\n" not in str(exc.value) and needle in str(exc.value) and f"{f}:PD" in str(exc.value)
 
 
-def test_a_file_that_failed_to_import_is_not_left_half_imported(tmp_path, monkeypatch):
-    path = _write(tmp_path / "flaky.py", "raise ValueError('first try')\n")
-    monkeypatch.chdir(tmp_path)
-    with pytest.raises(PluginError):
-        load("flaky.py:Fixed", GROUP)
-    _write(path, "class Fixed:\n    pass\n")
-    assert load("flaky.py:Fixed", GROUP).__name__ == "Fixed"
+def test_an_unknown_name_lists_the_registered_laws():
+    with pytest.raises(PluginError, match=r"law 'pid': no such name in entry-point group canrig\.laws .*rise-fir"):
+        load_law("pid")

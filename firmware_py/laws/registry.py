@@ -17,11 +17,24 @@ Two ways for a law class to declare its parameters (:func:`law_tables`):
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import sys
+from pathlib import Path
 from typing import Any
 
 from canrig.runtime.plugins import PluginError, load, names
 
-__all__ = ["LAW_GROUP", "LAW_TABLE", "build_law", "law_plants", "law_tables", "laws_for", "load_law"]
+__all__ = [
+    "LAW_GROUP",
+    "LAW_TABLE",
+    "build_law",
+    "law_plants",
+    "law_tables",
+    "laws_for",
+    "load_law",
+    "source_file",
+    "source_sha256",
+]
 
 #: The entry-point group of law names.
 LAW_GROUP = "canrig.laws"
@@ -35,9 +48,7 @@ def load_law(spec: str) -> type:
     :raises PluginError: one line naming the spec (see :func:`canrig.runtime.plugins.load`), or
         that the class has no ``update`` method or an invalid ``Params``.
     """
-    cls = load(spec, LAW_GROUP)
-    if not callable(getattr(cls, "update", None)) or not callable(getattr(cls, "reset", None)):
-        raise PluginError(f"law {spec!r}: class {cls.__name__} has no update(x) and reset() (see the law protocol)")
+    cls = load(spec, LAW_GROUP, kind="law", members=("update", "reset"))
     if not hasattr(cls, "tables"):
         params = getattr(cls, "Params", None)
         if params is not None and not (isinstance(params, type) and dataclasses.is_dataclass(params)):
@@ -73,10 +84,25 @@ def laws_for(plant: str) -> tuple[str, ...]:
     out = []
     for name in names(LAW_GROUP):
         try:
-            cls = load(name, LAW_GROUP)
+            cls = load(name, LAW_GROUP, kind="law")
         except PluginError:
             continue
         plants = law_plants(cls)
         if plants is None or plant in plants:
             out.append(name)
     return tuple(out)
+
+
+def source_file(cls: type) -> Path | None:
+    """The file that defines *cls* (``None`` for a class without one)."""
+    module = sys.modules.get(cls.__module__)
+    file = getattr(module, "__file__", None)
+    return Path(file) if file else None
+
+
+def source_sha256(cls: type) -> str:
+    """SHA-256 (hex) of the source file defining *cls*; ``""`` when it has none."""
+    path = source_file(cls)
+    if path is None or not path.is_file():
+        return ""
+    return hashlib.sha256(path.read_bytes()).hexdigest()

@@ -62,7 +62,7 @@ def load_reference(spec: str) -> type:
     :raises PluginError: naming the spec (see :func:`canrig.runtime.plugins.load`), or when the
         class is not callable with a time.
     """
-    cls = load(spec, REFERENCE_GROUP)
+    cls = load(spec, REFERENCE_GROUP, kind="reference")
     if not any("__call__" in vars(c) for c in cls.__mro__[:-1]):
         raise PluginError(f"reference {spec!r}: class {cls.__name__} has no __call__(t_s)")
     return cls

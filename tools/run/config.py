@@ -18,10 +18,10 @@ import tomli_w
 
 from canrig.firmware_py.apps import APPS, default_law
 from canrig.firmware_py.config import ControllerSetup, controller_setup_from_doc
+from canrig.firmware_py.laws.registry import source_file, source_sha256
 from canrig.rig_sim.config import RigSetup, rig_setup_from_doc
 from canrig.runtime.configfile import ConfigError, ParamError, bind, locate, read_toml, require, to_table
 from canrig.runtime.faultbus import parse_fault
-from canrig.runtime.plugins import source_file, source_sha256
 
 __all__ = ["BUSES", "MODES", "Resolved", "RunParams", "resolve", "resolve_doc", "write_config"]
 
