@@ -14,6 +14,7 @@ from canrig.runtime.errors import CanrigError
 from canrig.tools.cli import (
     bench,
     busserver,
+    check_law,
     demo,
     drive,
     faultmatrix,
@@ -47,6 +48,7 @@ SUBCOMMANDS = (
     stallprobe,
     busserver,
     memwatch,
+    check_law,
 )
 
 
