@@ -75,7 +75,7 @@ class ControlLoop(StartupSequence):
     :param checkpoint: called at safe points (between ticks, and while waiting with nothing half
         handled); it may raise :class:`KeyboardInterrupt` to stop the run there.
     :param bringup: profile and drive settings of the SDO bring-up (default: profile ``canrig``,
-        canrig's virtual drive, the ``sea`` PDOs unless the application's nodes say ``arm2``).
+        canrig's virtual drive, the PDOs of the application's plant).
     :param lockstep: tell the drives the master runs in lockstep (default: the loop's kind).
     :param samples: where the per-tick rows go (:attr:`LoopResult.rows`; default a list), e.g. a
         stream to disk so that memory does not grow with the run.
@@ -131,7 +131,7 @@ class ControlLoop(StartupSequence):
         self.progress_every = max(1, progress_every)
         self.should_abort = should_abort
         self.checkpoint = checkpoint
-        self.bringup = bringup or BringupSettings(plant="arm2" if len(app.node_ids) > 1 else "sea")
+        self.bringup = bringup or BringupSettings(plant=app.plant)
         self.lockstep = self.LOCKSTEP if lockstep is None else lockstep
         codec = profile_codec(self.bringup.profile)
         self.tx = CommandFrames(app.node_ids, codec, self.bringup.drive.nm_per_permille)

@@ -132,6 +132,7 @@ class Arm2App(App):
     xi2_rad_s, ff1_nm, ff2_nm``), then ``tau1_demand_nm, tau2_demand_nm, tau1_cmd_nm, tau2_cmd_nm``.
     """
 
+    plant = "arm2"
     node_ids = (1, 2)
     feedback_role = "joint_position"
     #: The law of ``run.plant = "arm2"`` when ``run.law`` is not given.

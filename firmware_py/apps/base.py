@@ -103,6 +103,8 @@ class App(ABC):
     torques it returns.
     """
 
+    #: The plant this application controls (``sea``, ``arm2``): the bring-up's PDO mapping.
+    plant: str
     #: Drive nodes, in the order :meth:`tick` returns their torques.
     node_ids: tuple[int, ...]
     #: DBC role of the per-tick feedback frame of each node (``encoders``/``joint_position``).

@@ -130,6 +130,7 @@ class SeaApp(App):
     then ``tau_demand_nm, tau_cmd_nm``. ``q_target_rad`` is the link reference q_d.
     """
 
+    plant = "sea"
     node_ids = (1,)
     feedback_role = "encoders"
     #: The law of ``run.plant = "sea"`` when ``run.law`` is not given.

@@ -15,7 +15,8 @@ from canrig.tools.bench.report import grid
 
 __all__ = ["PLANTS", "TARGET_PCT", "LoadRow", "measure", "table", "to_json"]
 
-#: The plants the bench budgets, and their targets (% at 1 kHz on 1 Mbit/s, issue 7).
+#: The plants the bench budgets, and their targets (% at 1 kHz on 1 Mbit/s, issue 7): specific to
+#: the papers' two plants, whose frame schedules the DBC defines (a plug-in plant reuses one of them).
 PLANTS = ("sea", "arm2")
 TARGET_PCT = {"sea": 35.0, "arm2": 50.0}
 

@@ -12,6 +12,7 @@ from canrig.tools.cli.run import run_and_report
 __all__ = ["add_subparser"]
 
 DESCRIPTION = """\
+Specific to paper A (its SEA and its proposed law; `canrig run --law` runs any other law).
 The main job: paper A's SEA experiment (Yin et al. 2018), bring the link from rest to 0.6 rad with
 the FIR-filtered motor trajectory tracked by RISE, in real time at 1 kHz for 5 s. It starts a
 python-can-remote bus server on 127.0.0.1 and the rig as its own process, runs the controller

@@ -55,7 +55,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     q = sub.add_parser("configure", help="the run's bring-up: apply it, or --dry-run: show what would change")
     q.add_argument("--dry-run", action="store_true", help="only read and print the difference; write nothing")
     q.add_argument("--config", metavar="FILE", help="run configuration (as canrig run --config)")
-    q.add_argument("--plant", choices=("sea", "arm2"), help="plant (default: the configuration's, else sea)")
+    q.add_argument(
+        "--plant", metavar="PLANT", help="plant, any of run.plant's (default: the configuration's, else sea)"
+    )
     q.add_argument("--rate", type=float, metavar="HZ", help="control rate (default: the configuration's, else 1000)")
     q.add_argument("--mode", choices=("lockstep", "realtime"), help="run mode (default: the configuration's)")
     q.add_argument("--profile", choices=("canrig", "cia402"), help="bus profile (default: the configuration's)")

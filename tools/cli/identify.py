@@ -14,6 +14,7 @@ from canrig.tools.run.config import BUSES, MODES, RIGS, Resolved, resolve
 __all__ = ["add_subparser"]
 
 DESCRIPTION = """\
+Specific to paper A's SEA (the plant sea, whatever law it ran: a trace of any law's run will do).
 Identify the SEA link's vibration mode (natural frequency and damping ratio with 95 % confidence
 intervals, and the stiffness K and link inertia M where the data determines them), then write a
 configuration with both planners retuned to it.
@@ -93,8 +94,9 @@ def _window(text: str | None) -> tuple[float | None, float | None]:
 
 def _planner_tables(config: Path | None, overrides: dict[str, Any]) -> tuple[Any, Any]:
     """The configured FIR-DF and ZVDD (what the retuning starts from)."""
-    fir = resolve(config, {**overrides, "law": "rise-fir"}).controller.tables["fir"]
-    zvdd = resolve(config, {**overrides, "law": "rise-zvdd"}).controller.tables["zvdd"]
+    planner = {"reference": "", "planner": ""}  # the planners' tables, whatever law and reference the config runs
+    fir = resolve(config, {**overrides, **planner, "law": "rise-fir"}).controller.tables["fir"]
+    zvdd = resolve(config, {**overrides, **planner, "law": "rise-zvdd"}).controller.tables["zvdd"]
     return fir, zvdd
 
 
@@ -180,8 +182,9 @@ def _experiment(args: argparse.Namespace) -> int:
     base = resolve(args.config, overrides)
     if base.run.plant != "sea":
         raise UsageError(f"identification is implemented for the sea plant, not {base.run.plant}")
-    exc = resolve(args.config, {**overrides, "law": "identify"}).controller.tables["excitation"]
-    exp = resolve(args.config, {**overrides, "law": "identify", "duration_s": exc.duration_s})
+    experiment = {**overrides, "law": "identify", "planner": "", "reference": ""}
+    exc = resolve(args.config, experiment).controller.tables["excitation"]
+    exp = resolve(args.config, {**experiment, "duration_s": exc.duration_s})
     fir, zvdd = _planner_tables(args.config, overrides)
     out = args.out if args.out is not None else default_run_dir("sea", "identify")
     run_dir = out / "run"

@@ -85,8 +85,9 @@ def build_options(args: argparse.Namespace):  # -> MonitorOptions
         from canrig.tools.run.config import resolve
 
         r = resolve(args.config)
-        if r.run.plant == "sea":
-            counts = (r.controller.task.motor_counts_per_rev, r.controller.task.link_counts_per_rev)
+        task = r.controller.task
+        if hasattr(task, "motor_counts_per_rev"):  # motor and link encoders (the SEA's feedback kind)
+            counts = (task.motor_counts_per_rev, task.link_counts_per_rev)
         rate = rate or r.run.rate_hz
     idle = args.idle_exit
     if idle is None and (view == "plain" or not sys.stdout.isatty()):

@@ -53,7 +53,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "run", help="run one experiment", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    p.add_argument("--plant", choices=sorted(APPS), help="plant the rig simulates (default: sea)")
+    p.add_argument(
+        "--plant", metavar="PLANT", help=f"plant the rig simulates: {', '.join(sorted(APPS))} (default: sea)"
+    )
     p.add_argument(
         "--law",
         metavar="LAW",
@@ -220,6 +222,12 @@ def run_and_report(
         progress.close()
     if not quiet and outcome.result.refused is None:
         print(format_metrics(outcome.metrics))
+        compute = (outcome.metrics.get("law_compute") or {}).get("compute_us") or {}
+        if compute.get("p50") is not None:
+            print(
+                f"compute per tick (the application, the law included): p50 {compute['p50']:.1f} us, "
+                f"p99 {compute['p99']:.1f} us, max {compute['max']:.1f} us"
+            )
     print(f"run folder: {outcome.out_dir}")
     warning = compute_warning(outcome.metrics, resolved.run.mode, resolved.run.period_s)
     if warning:

@@ -39,8 +39,22 @@ __all__ = ["DEFAULT_MARGIN", "STOP_BAND", "Tuning", "fir_for", "retuned_doc", "t
 DEFAULT_MARGIN = 0.10
 #: A worst residual ratio up to this is inside the FIR-DF's stop band: the filter is kept.
 STOP_BAND = 0.05
-#: Laws whose configuration is not a motion to retune: identified.toml runs ``rise-fir`` instead.
-_NOT_A_TASK = ("identify",)
+#: The planner of the identification experiment: a configuration that plans it (the law
+#: ``identify``, or any law with ``[run] planner = "excitation"``) is not a motion to retune, and
+#: identified.toml runs paper A's ``rise-fir`` instead.
+_EXPERIMENT = "excitation"
+
+
+def _plans_the_experiment(run: dict[str, Any]) -> bool:
+    from canrig.firmware_py.apps.sea import SeaApp
+    from canrig.firmware_py.laws.registry import load_law
+    from canrig.runtime.plugins import PluginError
+
+    try:
+        law_cls = load_law(str(run.get("law", SeaApp.default_law)))
+    except PluginError:
+        return False
+    return SeaApp.planner_for(law_cls, run.get("planner") or None) == _EXPERIMENT and not run.get("reference")
 
 
 @dataclass(frozen=True)
@@ -135,8 +149,9 @@ def retuned_doc(doc: dict[str, Any], tuning: Tuning) -> dict[str, Any]:
     """
     out = copy.deepcopy(doc)
     run = out.setdefault("run", {})
-    if run.get("law") in _NOT_A_TASK:
+    if _plans_the_experiment(run):
         run["law"] = "rise-fir"
+        run.pop("planner", None)
         run.pop("duration_s", None)
     ctrl = out.setdefault("controller", {})
     ctrl.pop("excitation", None)
