@@ -172,3 +172,34 @@ def test_an_arm_plugin_law_with_a_reference_plugin(tmp_path):
     assert cols["q1_ref_rad"][-1] == pytest.approx(0.2) and abs(cols["q1_rad"][-1] - 0.2) < 0.05
     assert "xi1_rad_s" not in cols  # paper B's columns belong to paper B's laws
     assert m["controller"]["torque_bound"]["joints"] == []  # no a-priori bound for this reference
+
+
+def test_a_plugin_law_sweeps_on_a_paper_plant_with_its_distributions(tmp_path):
+    from canrig.tools.sweep import SweepError, run_sweep
+    from canrig.tools.sweep.draw import draw
+
+    outcome = run_sweep(
+        tmp_path / "sw", plant="sea", laws=(PD, "rise-fir"), runs=2, seed=0, workers=1, duration_s=0.5, plot=False
+    )
+    rows = outcome.summary["per_law"]
+    assert set(rows) == {PD, "rise-fir"} and rows[PD]["completed"] == 2
+    csv_rows = list(csv.DictReader(open(tmp_path / "sw" / "runs.csv", encoding="utf-8")))
+    by_law = {(r["index"], r["law"]): r for r in csv_rows}
+    for i in ("0", "1"):  # the same drawn plant for both laws
+        assert by_law[(i, PD)]["stiffness_nm_per_rad"] == by_law[(i, "rise-fir")]["stiffness_nm_per_rad"]
+    with pytest.raises(
+        SweepError, match=r"--plant pendulum: canrig sweep draws .* paper A's SEA \(sea\) and paper B's arm"
+    ):
+        run_sweep(tmp_path / "x", plant="pendulum", laws=(PD,), runs=1, seed=0)
+    with pytest.raises(ValueError, match=r"plant 'pendulum' has no sweep distributions"):
+        draw("pendulum", {}, 0, 0)
+
+
+def test_a_realtime_run_warns_when_p99_exceeds_a_quarter_period():
+    from canrig.tools.cli.run import compute_warning
+
+    m = {"law": PD, "law_compute": {"compute_us": {"p50": 100.0, "p99": 260.0, "max": 400.0}}}
+    warning = compute_warning(m, "realtime", 0.001)
+    assert warning is not None and "p99 compute time 260.0 us" in warning and "quarter of the 1000 us period" in warning
+    assert compute_warning(m, "realtime", 0.002) is None  # 260 us < 500 us
+    assert compute_warning(m, "lockstep", 0.001) is None  # time does not count in lockstep
