@@ -6,6 +6,11 @@ the law's reference comes from), ``run.rate_hz``, ``run.force`` (start even if a
 refuses) and ``run.profile`` (the bus profile); ``[controller.drive]`` is what its bring-up
 expects of the drives and writes to them; ``[controller.law]`` is a plug-in law's ``Params`` and
 ``[controller.reference]`` the reference's. Every other table belongs to someone else.
+
+The controller never loads a plant: for a plant that is not one of the papers' (a plug-in, whose
+spec only the rig reads), ``run.application`` names the application whose feedback it reports
+(``sea``: motor and load encoder; ``arm2``: joint positions), and that application's table
+(``[controller.sea]``, ``[controller.arm2]``) holds the controller's side of it.
 """
 
 from __future__ import annotations
@@ -73,11 +78,19 @@ class ControllerSetup:
     planner: str = ""
     #: ``run.reference`` as given (``""``: the plant's default).
     reference: str = ""
+    #: The application (:data:`~canrig.firmware_py.apps.APPS` key) of a plant that has none of its
+    #: own (``run.application``); ``""``: the plant's.
+    application: str = ""
+
+    @property
+    def app_name(self) -> str:
+        """The application this run uses: the plant's, or ``application`` for a plug-in plant."""
+        return self.application or self.plant
 
     @property
     def bringup(self) -> BringupSettings:
         """The bring-up's settings for this run."""
-        return BringupSettings(profile=self.profile, drive=self.drive, plant=self.plant)
+        return BringupSettings(profile=self.profile, drive=self.drive, plant=self.app_name)
 
     @property
     def period_s(self) -> float:
@@ -89,7 +102,7 @@ class ControllerSetup:
         table: dict[str, Any] = to_table(self.controller)
         table["realtime"] = to_table(self.realtime)
         table["drive"] = to_table(self.drive)
-        table[self.plant] = to_table(self.task)
+        table[self.app_name] = to_table(self.task)
         for name, params in self.tables.items():
             table[name] = to_table(params)
         return {"controller": table}
@@ -119,7 +132,7 @@ def _run_string(run: dict[str, Any], key: str, default: str, file: str | Path | 
 
 
 def _laws_and_reference(
-    run: dict[str, Any], plant: str, file: str | Path | None, source: str | None
+    run: dict[str, Any], plant: str, app: str, file: str | Path | None, source: str | None
 ) -> tuple[str, type, str, str, type | None]:
     """``(law spec, law class, planner, reference spec, reference class)`` of ``[run]``.
 
@@ -129,17 +142,17 @@ def _laws_and_reference(
     def fail(key: str, message: str) -> ConfigError:
         return ConfigError(message, file=file, line=locate(source, "run", key), key=f"run.{key}")
 
-    law = _run_string(run, "law", default_law(plant), file, source)
+    law = _run_string(run, "law", default_law(app), file, source)
     try:
         law_cls = load_law(law)
     except PluginError as exc:
         raise fail("law", f"run.law: {exc}") from None
     plants = law_plants(law_cls)
-    if plants is not None and plant not in plants:
+    if plants is not None and plant not in plants and app not in plants:
         raise fail("law", f"run.law = {law!r}: the law is written for plant {', '.join(plants)}, not {plant}")
     planner = _run_string(run, "planner", "", file, source)
     reference = _run_string(run, "reference", "", file, source)
-    app_cls = APPS[plant][0]
+    app_cls = APPS[app][0]
     if planner and app_cls.planner_for(law_cls, planner) != planner:
         raise fail(
             "planner", f"run.planner = {planner!r}: plant {plant} has no planner (its reference is run.reference)"
@@ -155,7 +168,7 @@ def _laws_and_reference(
         except PluginError as exc:
             raise fail("reference", f"run.reference: {exc}") from None
         ref_plants = law_plants(ref_cls)
-        if ref_plants is not None and plant not in ref_plants:
+        if ref_plants is not None and plant not in ref_plants and app not in ref_plants:
             raise fail(
                 "reference", f"run.reference = {reference!r}: written for plant {', '.join(ref_plants)}, not {plant}"
             )
@@ -170,9 +183,19 @@ def controller_setup_from_doc(
     :raises ConfigError: naming file, line and key for anything invalid.
     """
     run = doc.get("run", {})
-    valid = f"must be one of {', '.join(sorted(APPS))}"
-    plant = run_value(run, "plant", "sea", APPS.__contains__, valid, file=file, source=source)
-    law, law_cls, planner, reference, ref_cls = _laws_and_reference(run, plant, file, source)
+    plant = run.get("plant", "sea")
+    application = "" if plant in APPS else _run_string(run, "application", "", file, source)
+    if plant not in APPS and application not in APPS:
+        key = "application" if application else "plant"
+        raise ConfigError(
+            f"run.plant = {plant!r}: the controller's applications are {', '.join(sorted(APPS))}; for another "
+            "plant set run.application to the one whose feedback it reports: sea (motor and load encoder) or "
+            "arm2 (joint positions)" + (f", not {application!r}" if application else ""),
+            file=file,
+            line=locate(source, "run", key),
+            key=f"run.{key}",
+        )
+    law, law_cls, planner, reference, ref_cls = _laws_and_reference(run, plant, application or plant, file, source)
     rate = run_value(run, "rate_hz", 1000.0, is_positive_number, "must be a number > 0", file=file, source=source)
     force = run.get("force", False)
     if not isinstance(force, bool):
@@ -183,7 +206,8 @@ def controller_setup_from_doc(
             key="run.force",
         )
     table = dict(doc.get("controller", {}))
-    app_cls, task_cls = APPS[plant]
+    app_name = application or plant
+    app_cls, task_cls = APPS[app_name]
     needed = app_cls.tables_for(law_cls, planner or None, ref_cls)
     known = _known_tables(needed)
     subs = {name: table.pop(name) for name in list(table) if isinstance(table[name], dict)}
@@ -196,7 +220,7 @@ def controller_setup_from_doc(
                 key=f"controller.{name}",
             )
     params = bind(ControllerParams, table, name="controller", file=file, source=source)
-    task: Any = bind(task_cls, subs.get(plant, {}), name=f"controller.{plant}", file=file, source=source)
+    task: Any = bind(task_cls, subs.get(app_name, {}), name=f"controller.{app_name}", file=file, source=source)
     tables: dict[str, Any] = {
         name: bind(cls, subs.get(name, {}), name=f"controller.{name}", file=file, source=source)
         for name, cls in needed.items()
@@ -235,6 +259,7 @@ def controller_setup_from_doc(
         law_cls=law_cls,
         planner=planner,
         reference=reference,
+        application=application,
     )
 
 
@@ -247,7 +272,7 @@ def _canrig_rated_torque_mnm() -> int:
 
 def build_app(setup: ControllerSetup) -> App:
     """Instantiate the application for *setup*."""
-    app_cls = APPS[setup.plant][0]
+    app_cls = APPS[setup.app_name][0]
     app: App = app_cls(
         setup.law_cls or setup.law,
         setup.task,

@@ -203,3 +203,25 @@ def test_a_realtime_run_warns_when_p99_exceeds_a_quarter_period():
     assert warning is not None and "p99 compute time 260.0 us" in warning and "quarter of the 1000 us period" in warning
     assert compute_warning(m, "realtime", 0.002) is None  # 260 us < 500 us
     assert compute_warning(m, "lockstep", 0.001) is None  # time does not count in lockstep
+
+
+def test_a_plugin_plant_runs_on_the_application_of_its_feedback_kind_without_being_loaded():
+    """The controller side of a plug-in plant: run.application picks the application; the plant's
+    spec is the rig's alone (the controller never imports it: the file does not even exist)."""
+    from canrig.firmware_py.apps.sea import SeaApp
+    from canrig.firmware_py.config import build_app, controller_setup_from_doc
+
+    spec = "./no_such_dir/pendulum.py:Pendulum"
+    doc = {"run": {"plant": spec, "application": "sea", "law": PD}, "controller": {"sea": {"target_rad": 0.4}}}
+    setup = controller_setup_from_doc(doc)
+    assert setup.app_name == "sea" and setup.bringup.plant == "sea" and setup.task.target_rad == 0.4
+    app = build_app(setup)
+    assert isinstance(app, SeaApp) and app.plant == "sea"
+    assert not [m for m in sys.modules if "pendulum" in m]
+    assert setup.to_doc()["controller"]["sea"]["target_rad"] == 0.4
+    with pytest.raises(
+        ConfigError, match=r"run\.plant = '\./no_such_dir/pendulum\.py:Pendulum': .*set run\.application"
+    ):
+        controller_setup_from_doc({"run": {"plant": spec, "law": PD}})
+    with pytest.raises(ConfigError, match=r"run.application = 'arm2': applies to a plug-in plant only"):
+        resolve(None, {"plant": "sea", "application": "arm2"})

@@ -60,6 +60,10 @@ class RunParams:
     #: ``canrig.references``): the arm's joint references (``""``: ``paper-b``), or the SEA's link
     #: reference instead of a planner.
     reference: str = ""
+    #: For a plant that is not one of the papers' (a plug-in the rig loads): the controller's
+    #: application whose feedback it reports, ``sea`` (motor and load encoder) or ``arm2`` (joint
+    #: positions); its ``[controller.<application>]`` table is the controller's side of the plant.
+    application: str = ""
     #: Written by canrig: the file defining a law that is not canrig's own ("" otherwise).
     law_source: str = ""
     #: Written by canrig: SHA-256 of that file when the run started (a replay can tell that the law
@@ -94,7 +98,18 @@ class RunParams:
     profile: Literal["canrig", "cia402"] = "canrig"
 
     def __post_init__(self) -> None:
-        require(self.plant in APPS, "plant", self.plant, f"must be one of {', '.join(sorted(APPS))}")
+        require(
+            self.plant in APPS or self.application in APPS,
+            "plant",
+            self.plant,
+            f"must be one of {', '.join(sorted(APPS))}, or a plug-in plant with run.application set to one of them",
+        )
+        require(
+            not (self.plant in APPS and self.application),
+            "application",
+            self.application,
+            f"applies to a plug-in plant only (plant {self.plant} has its own application)",
+        )
         require(self.duration_s > 0, "duration_s", self.duration_s, "must be > 0")
         require(10.0 <= self.rate_hz <= 10000.0, "rate_hz", self.rate_hz, "must be in [10, 10000] Hz")
         require(self.seed >= 0, "seed", self.seed, "must be >= 0")
@@ -198,7 +213,7 @@ def _resolve(
 
 
 #: ``[run]`` keys written only when set: a paper law's run writes the ``config.toml`` it always did.
-_OPTIONAL = ("planner", "reference", "law_source", "law_source_sha256")
+_OPTIONAL = ("planner", "reference", "application", "law_source", "law_source_sha256")
 
 
 def _run_table(run: RunParams) -> dict[str, Any]:

@@ -19,10 +19,13 @@ __all__ = ["build_metrics", "default_run_dir", "write_run_folder"]
 
 def default_run_dir(plant: str, law: str, root: str | Path = "runs") -> Path:
     """``runs/<plant>-<law>-<UTC timestamp>/`` (a suffix keeps it unique); a plug-in law's spec
-    (``./my_pd.py:PD``) is named by its class (``PD``)."""
+    (``./my_pd.py:PD``), or a plug-in plant's, is named by its class (``PD``)."""
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
-    label = "".join(c if c.isalnum() or c in "-_." else "_" for c in law.rpartition(":")[2])
-    base = Path(root) / f"{plant}-{label}-{stamp}"
+
+    def label(spec: str) -> str:
+        return "".join(c if c.isalnum() or c in "-_." else "_" for c in spec.rpartition(":")[2])
+
+    base = Path(root) / f"{label(plant)}-{label(law)}-{stamp}"
     path, n = base, 1
     while path.exists():
         path = Path(f"{base}-{n}")
