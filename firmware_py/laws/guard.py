@@ -11,7 +11,6 @@ the guard clamps it. The guard costs one ``try`` and one finiteness test per tor
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import Any
 
 from canrig.firmware_py.errors import FirmwareError
@@ -86,8 +85,8 @@ class LawGuard:
         except Exception as exc:
             raise self._fail(k, f"update() raised {type(exc).__name__}: {exc}") from exc
         try:
-            values = [float(t) for t in taus] if isinstance(taus, Sequence) or hasattr(taus, "__iter__") else None
-        except (TypeError, ValueError):
+            values: list[float] | None = [float(t) for t in taus]
+        except (TypeError, ValueError):  # not iterable, or an entry that is not a number
             values = None
         if values is None or len(values) != self.n:
             raise self._fail(k, f"update() returned {taus!r}, not {self.n} torques in Nm (one per joint)")

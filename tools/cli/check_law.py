@@ -51,63 +51,24 @@ Exit status: 0 deterministic and clean, 1 a finding (a different digest, a clock
 unseeded draw, or a run that faulted), 2 bad arguments, spec or configuration.
 """
 
-_TIME = (
-    "time",
-    "time_ns",
-    "monotonic",
-    "monotonic_ns",
-    "perf_counter",
-    "perf_counter_ns",
-    "process_time",
-    "process_time_ns",
-    "thread_time",
-    "thread_time_ns",
+
+def _words(text: str) -> tuple[str, ...]:
+    return tuple(text.split())
+
+
+#: The watched functions: the clock (module time), random's and numpy.random's global generators.
+_TIME = _words(
+    "time time_ns monotonic monotonic_ns perf_counter perf_counter_ns process_time process_time_ns "
+    "thread_time thread_time_ns"
 )
-_RANDOM = (
-    "random",
-    "uniform",
-    "randint",
-    "randrange",
-    "choice",
-    "choices",
-    "shuffle",
-    "sample",
-    "gauss",
-    "normalvariate",
-    "lognormvariate",
-    "expovariate",
-    "vonmisesvariate",
-    "gammavariate",
-    "betavariate",
-    "paretovariate",
-    "weibullvariate",
-    "triangular",
-    "getrandbits",
-    "randbytes",
+_RANDOM = _words(
+    "random uniform randint randrange choice choices shuffle sample gauss normalvariate lognormvariate "
+    "expovariate vonmisesvariate gammavariate betavariate paretovariate weibullvariate triangular "
+    "getrandbits randbytes"
 )
-_NUMPY = (
-    "rand",
-    "randn",
-    "random",
-    "random_sample",
-    "ranf",
-    "sample",
-    "randint",
-    "random_integers",
-    "normal",
-    "uniform",
-    "standard_normal",
-    "choice",
-    "shuffle",
-    "permutation",
-    "exponential",
-    "poisson",
-    "binomial",
-    "beta",
-    "gamma",
-    "lognormal",
-    "laplace",
-    "bytes",
+_NUMPY = _words(
+    "rand randn random random_sample ranf sample randint random_integers normal uniform standard_normal "
+    "choice shuffle permutation exponential poisson binomial beta gamma lognormal laplace bytes"
 )
 
 
