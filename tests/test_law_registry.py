@@ -68,3 +68,51 @@ def test_a_class_that_is_not_a_law_is_refused(tmp_path, body, needle):
 def test_an_unknown_name_lists_the_registered_laws():
     with pytest.raises(PluginError, match=r"law 'pid': no such name in entry-point group canrig\.laws .*rise-fir"):
         load_law("pid")
+
+
+class _Fixed:
+    """A law that returns what it is told (for the guard's checks)."""
+
+    log_columns = ("a", "b")
+
+    def __init__(self, out, row=(1.0, 2.0)):
+        self.out, self.row = out, row
+
+    def reset(self):
+        pass
+
+    def update(self, x):
+        return self.out
+
+    def log_row(self):
+        return self.row
+
+
+@pytest.mark.parametrize(
+    "out,needle",
+    [
+        ([1.0], "returned [1.0], not 2 torques in Nm (one per joint)"),
+        (3.0, "returned 3.0, not 2 torques"),
+        ([1.0, "x"], "not 2 torques"),
+        ([1.0, float("nan")], "returned nan for joint 2 (not finite)"),
+        ([float("-inf"), 1.0], "returned -inf for joint 1 (not finite)"),
+    ],
+)
+def test_the_guard_refuses_anything_but_one_finite_torque_per_joint(out, needle):
+    from canrig.firmware_py.laws.guard import LawError, LawGuard
+
+    with pytest.raises(LawError) as exc:
+        LawGuard(_Fixed(out), "my.py:Arm", 2).vector(7, None)
+    assert str(exc.value).startswith("law my.py:Arm at tick 7: update() ") and needle in str(exc.value)
+
+
+def test_the_guard_passes_good_torques_and_checks_log_rows():
+    from canrig.firmware_py.laws.guard import LawError, LawGuard
+
+    g = LawGuard(_Fixed((1, 2.5)), "my.py:Arm", 2)
+    assert g.vector(0, None) == [1.0, 2.5] and g.log_columns == ("a", "b") and g.log_row() == (1.0, 2.0)
+    assert LawGuard(_Fixed(4), "s", 1).scalar(0, None) == 4.0
+    with pytest.raises(LawError, match="returned 'x', not a torque in Nm"):
+        LawGuard(_Fixed("x"), "s", 1).scalar(0, None)
+    with pytest.raises(LawError, match=r"log_row\(\) gave 1 values for 2 log_columns"):
+        LawGuard(_Fixed(1.0, row=(1.0,)), "s", 1).log_row()
