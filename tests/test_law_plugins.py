@@ -225,3 +225,24 @@ def test_a_plugin_plant_runs_on_the_application_of_its_feedback_kind_without_bei
         controller_setup_from_doc({"run": {"plant": spec, "law": PD}})
     with pytest.raises(ConfigError, match=r"run.application = 'arm2': applies to a plug-in plant only"):
         resolve(None, {"plant": "sea", "application": "arm2"})
+
+
+def test_a_plugin_law_on_a_plugin_plant(tmp_path):
+    """canrig's example pendulum (motor encoder only) on the SEA's application, found from the
+    plant's feedback kind, with a plug-in law from a file: the motor angle reaches the set point."""
+    pendulum = Path(__file__).resolve().parent.parent / "examples" / "pendulum.py"
+    cfg = tmp_path / "p.toml"
+    cfg.write_text(
+        f'[run]\nplant = "{pendulum}:Pendulum"\nlaw = "{PD}"\nplanner = "none"\nduration_s = 2.0\n\n'
+        "[controller.sea]\nmotor_counts_per_rev = 100000\ngravity_nm = 0.0\ntarget_rad = 0.5\n\n"
+        "[controller.law]\nkp = 8.0\nkd = 1.0\ngravity_nm = 2.0\n"
+    )
+    outcome, m, out = _run(tmp_path, cfg, duration_s=2.0)
+    assert outcome.exit_code == 0 and m["completed"]
+    assert tomllib.loads((out / "config.toml").read_text())["run"]["application"] == "sea"
+    cols = _columns(out)
+    assert abs(cols["theta_rad"][-1] - 0.5) < 0.01 and set(cols["q_rad"]) == {0.0}  # no load encoder
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[run]\nplant = "./no_such_plant.py:P"\n')
+    with pytest.raises(ConfigError, match=r"bad\.toml:2: run\.plant: plant './no_such_plant\.py:P': no file"):
+        resolve(bad)

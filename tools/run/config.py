@@ -198,6 +198,7 @@ def _resolve(
     for key, value in (overrides or {}).items():
         if value is not None:
             run_table[key] = value
+    _plugin_plant_application(run_table, config_file, source)
     if "plant" in run_table and "law" not in run_table and run_table["plant"] in APPS:
         run_table["law"] = default_law(run_table["plant"])
     _default_topology(run_table)
@@ -219,6 +220,39 @@ _OPTIONAL = ("planner", "reference", "application", "law_source", "law_source_sh
 def _run_table(run: RunParams) -> dict[str, Any]:
     """``[run]`` as ``config.toml`` stores it: every key but the unset :data:`_OPTIONAL` ones."""
     return {k: v for k, v in to_table(run).items() if not (k in _OPTIONAL and v == "")}
+
+
+def _plugin_plant_application(run: dict[str, Any], file: str | Path | None, source: str | None) -> None:
+    """For a plug-in plant without ``application``: the controller's application of the plant's
+    feedback kind (its class's ``feedback_role``; the rig reads the plant, here in the tools, so
+    that the controller never has to). Loading errors are the rig's one-line ``run.plant`` error.
+
+    :raises ConfigError: the plant cannot be loaded, or no application reports its feedback with its nodes.
+    """
+    plant = run.get("plant")
+    if not isinstance(plant, str) or plant in APPS or run.get("application"):
+        return
+    from canrig.rig_sim.plants import plant_class
+    from canrig.runtime.errors import PluginError
+
+    def fail(message: str) -> ConfigError:
+        return ConfigError(message, file=file, line=locate(source, "run", "plant"), key="run.plant")
+
+    try:
+        cls = plant_class(plant)
+    except PluginError as exc:
+        raise fail(f"run.plant: {exc}") from None
+    plant_cls: Any = cls  # the protocol's members are class attributes (read before the plant is built)
+    role: str = plant_cls.feedback_role
+    nodes: tuple[int, ...] = tuple(plant_cls.node_ids)
+    apps = [name for name, (app, _task) in APPS.items() if app.feedback_role == role and app.node_ids == nodes]
+    if not apps:
+        known = ", ".join(f"{n} ({a.feedback_role}, nodes {list(a.node_ids)})" for n, (a, _t) in APPS.items())
+        raise fail(
+            f"run.plant = {plant!r}: no controller application reports feedback {role!r} from nodes "
+            f"{list(nodes)} (applications: {known})"
+        )
+    run["application"] = apps[0]
 
 
 def _with_law_source(run: RunParams, law_cls: type | None) -> RunParams:
