@@ -71,6 +71,13 @@ class SeaTask:
     torque_limit_nm: float = 20.0
     #: Plausibility: a sample implying a faster motion of motor or link is rejected (rad/s).
     max_speed_rad_s: float = 20.0
+    #: The drive reports a link (load) encoder. ``false``: a plant with the motor encoder only
+    #: behind a rigid gear (a plug-in such as ``examples/pendulum.py``; canrig writes this key, and
+    #: the two counts, from the plant's encoders): the link is the motor, ``q = theta`` and
+    #: ``q' = theta'`` (the motor encoder counts per output turn), the load encoder's field is
+    #: ignored, and the motor reference is the link reference (no spring: the stiffness and
+    #: gravity of this table are not used).
+    link_encoder: bool = True
 
     def __post_init__(self) -> None:
         require(abs(self.target_rad) < math.pi / 2, "target_rad", self.target_rad, "must be within +/- pi/2")
@@ -88,8 +95,13 @@ class SeaTask:
 
     @property
     def motor_target_rad(self) -> float:
-        """theta_f = q_d + G sin(q_d) / K (rad)."""
-        return self.target_rad + self.gravity_nm * math.sin(self.target_rad) / self.stiffness_nm_per_rad
+        """theta_f = q_d + G sin(q_d) / K (rad); q_d without a link encoder (a rigid joint)."""
+        return self.target_rad + self.spring_gravity_nm * math.sin(self.target_rad) / self.stiffness_nm_per_rad
+
+    @property
+    def spring_gravity_nm(self) -> float:
+        """The G deflecting the spring between motor and link: ``gravity_nm``, 0 for a rigid joint."""
+        return self.gravity_nm if self.link_encoder else 0.0
 
 
 #: A set-point reference (planner ``none``) plans no motion, so the residual-vibration window
@@ -250,7 +262,7 @@ class SeaApp(App):
     def _make_planner(self, theta0: float) -> _Planner:
         task = self.task
         if self._reference is not None:
-            return SeaMotorReference(self._reference, task.stiffness_nm_per_rad, task.gravity_nm)
+            return SeaMotorReference(self._reference, task.stiffness_nm_per_rad, task.spring_gravity_nm)
         if self._excitation is not None:
             return ExcitationPlanner(theta0, task.motor_target_rad, self._excitation)
         if self._impulses is None:
@@ -270,10 +282,11 @@ class SeaApp(App):
     def tick(self, k: int, t_s: float, feedback: dict[int, tuple[Value, ...]]) -> tuple[list[float], tuple[float, ...]]:
         motor_raw, load_raw = feedback[1][ENCODERS_MOTOR_POSITION], feedback[1][ENCODERS_LOAD_POSITION]
         theta = self.motor.peek(int(motor_raw))
-        q = self.link.peek(int(load_raw))
+        q = self.link.peek(int(load_raw)) if self.task.link_encoder else theta
         elapsed = self.plausibility.check(k, (theta, q), ("motor", "link"))
         self.motor.commit()
-        self.link.commit()
+        if self.task.link_encoder:
+            self.link.commit()
         self.plausibility.accept(k, (theta, q))
         planner = self.planner
         if planner is None:

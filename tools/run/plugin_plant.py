@@ -1,0 +1,99 @@
+"""The controller's side of a plug-in plant, resolved where both sides may be imported (the tools).
+
+The controller never imports a plant (:mod:`canrig.firmware_py` reads only ``[run]`` and
+``[controller...]``), so for a plant that is not one of the papers' (``run.plant =
+"examples/pendulum.py:Pendulum"``) this module reads the plant once, on the rig's side, and writes
+into the effective configuration what the controller needs of it, all the DBC contract allows:
+
+- ``run.application``: the application of the plant's feedback kind,
+  :data:`canrig.dbc.canopen.FEEDBACK_LAYOUTS` ``[feedback_role]`` (``encoders`` -> ``sea``,
+  ``joint_position`` -> ``arm2``), unless the configuration names it (then it must agree);
+- the application's encoder scaling, from the plant's built encoders (``[rig.plant]``): for
+  ``sea``, ``[controller.sea]`` ``motor_counts_per_rev``, ``link_counts_per_rev`` and
+  ``link_encoder`` (``false`` when the drive has the motor encoder only: the link is then the
+  motor, see :class:`~canrig.firmware_py.apps.sea.SeaTask`); for ``arm2``, ``[controller.arm2]``
+  ``counts_per_rev``. A value the configuration gives must agree with the plant's.
+
+``config.toml`` stores the result, so ``python -m canrig.firmware_py --config config.toml`` (the
+controller alone, hardware in the loop) runs the plant without reading it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from canrig.dbc.canopen import FEEDBACK_LAYOUTS
+from canrig.firmware_py.apps import APPS
+from canrig.rig_sim.config import RigSetup
+from canrig.rig_sim.plants import make_plant, plant_class
+from canrig.runtime.configfile import ConfigError, locate
+from canrig.runtime.errors import PluginError
+
+__all__ = ["controller_scaling", "fill_application"]
+
+
+def fill_application(run: dict[str, Any], file: str | Path | None, source: str | None) -> None:
+    """Set ``run["application"]`` for a plug-in plant from its feedback role (in place).
+
+    :raises ConfigError: if the plant cannot be loaded (``run.plant``) or the configuration's
+        ``run.application`` is not the application of the plant's feedback kind.
+    """
+    spec = run.get("plant", "sea")
+    if not isinstance(spec, str) or spec in APPS:
+        return
+    try:
+        role = plant_class(spec).feedback_role
+    except PluginError as exc:
+        raise ConfigError(
+            f"run.plant: {exc}", file=file, line=locate(source, "run", "plant"), key="run.plant"
+        ) from None
+    app = FEEDBACK_LAYOUTS[role]
+    given = run.get("application", "")
+    if given and given != app:
+        raise ConfigError(
+            f"run.application = {given!r}: plant {spec} reports feedback role {role!r}, whose application is {app!r}",
+            file=file,
+            line=locate(source, "run", "application"),
+            key="run.application",
+        )
+    run["application"] = app
+
+
+def controller_scaling(doc: dict[str, Any], rig: RigSetup, file: str | Path | None, source: str | None) -> None:
+    """Write the plug-in plant's encoder scaling into ``doc["controller"][application]`` (in place).
+
+    :raises ConfigError: for a configured value that differs from the plant's, naming the key.
+    """
+    app = doc["run"].get("application", "")
+    if not app or rig.plant in APPS:
+        return
+    encoders = make_plant(rig.plant, rig.plant_params).encoders
+    values: dict[str, Any]
+    if app == "sea":
+        motor, *load = encoders[0]
+        values = {"motor_counts_per_rev": motor.counts_per_rev, "link_encoder": bool(load)}
+        if load:
+            values["link_counts_per_rev"] = load[0].counts_per_rev
+    else:
+        counts = {enc[0].counts_per_rev for enc in encoders}
+        if len(counts) != 1:
+            raise ConfigError(
+                f"run.plant = {rig.plant!r}: its joints' encoders count {sorted(counts)} per turn; the arm2 "
+                "application takes one counts_per_rev for every joint",
+                file=file,
+                line=locate(source, "run", "plant"),
+                key="run.plant",
+            )
+        values = {"counts_per_rev": counts.pop()}
+    table = doc.setdefault("controller", {}).setdefault(app, {})
+    for key, value in values.items():
+        if key in table and table[key] != value:
+            raise ConfigError(
+                f"controller.{app}.{key} = {table[key]!r}: plant {rig.plant} reports {value!r} (canrig writes this "
+                "key from the plant's encoders; remove it)",
+                file=file,
+                line=locate(source, f"controller.{app}", key),
+                key=f"controller.{app}.{key}",
+            )
+        table[key] = value
