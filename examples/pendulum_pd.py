@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 from canrig.firmware_py.laws.protocol import SeaInput
 from canrig.runtime.configfile import require
@@ -53,7 +53,7 @@ class PendulumPDParams:
 class PendulumPD:
     """``tau = kp (q_d - q) + kd (q_d' - q') + G sin(q)`` (Nm at the output)."""
 
-    Params = PendulumPDParams
+    Params: ClassVar[type | None] = PendulumPDParams
     #: Written for a plant of the ``sea`` application's feedback kind (motor encoder).
     plants = ("sea",)
     #: Extra ``samples.csv`` columns.
@@ -98,7 +98,7 @@ class SwingUpParams:
 class SwingUp:
     """A quintic swing-up from 0 to ``target_rad`` in ``duration_s`` (one joint)."""
 
-    Params = SwingUpParams
+    Params: ClassVar[type | None] = SwingUpParams
     plants = ("sea",)
 
     def __init__(self, params: SwingUpParams, period_s: float) -> None:

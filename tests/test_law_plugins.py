@@ -213,11 +213,12 @@ def test_a_plugin_plant_runs_on_the_application_of_its_feedback_kind_without_bei
 
     spec = "./no_such_dir/pendulum.py:Pendulum"
     doc = {"run": {"plant": spec, "application": "sea", "law": PD}, "controller": {"sea": {"target_rad": 0.4}}}
+    before = set(sys.modules)  # other test modules (test_pendulum_example) are imported at collection
     setup = controller_setup_from_doc(doc)
     assert setup.app_name == "sea" and setup.bringup.plant == "sea" and setup.task.target_rad == 0.4
     app = build_app(setup)
     assert isinstance(app, SeaApp) and app.plant == "sea"
-    assert not [m for m in sys.modules if "pendulum" in m]
+    assert not [m for m in set(sys.modules) - before if "pendulum" in m]
     assert setup.to_doc()["controller"]["sea"]["target_rad"] == 0.4
     with pytest.raises(
         ConfigError, match=r"run\.plant = '\./no_such_dir/pendulum\.py:Pendulum': .*set run\.application"

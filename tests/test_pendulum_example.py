@@ -46,8 +46,23 @@ def _swing_up_forcing_bound_rad() -> float:
 def _run(tmp_path: Path, *flags: str) -> Path:
     out = tmp_path / "run"
     done = subprocess.run(
-        [PY, "-m", "canrig.tools.cli.main", "run", "--plant", PENDULUM, "--law", LAW, "--config", str(CONFIG)]
-        + ["--duration", "3", "--out", str(out), *flags],
+        [
+            PY,
+            "-m",
+            "canrig.tools.cli.main",
+            "run",
+            "--plant",
+            PENDULUM,
+            "--law",
+            LAW,
+            "--config",
+            str(CONFIG),
+            "--duration",
+            "3",
+            "--out",
+            str(out),
+            *flags,
+        ],
         capture_output=True,
         text=True,
         timeout=300,
@@ -128,7 +143,8 @@ def test_a_plug_in_plant_the_controller_cannot_run_is_one_line(monkeypatch, over
 def test_a_configured_encoder_scaling_that_is_not_the_plant_s_is_named(tmp_path, monkeypatch):
     monkeypatch.chdir(ROOT)
     cfg = tmp_path / "bad.toml"
-    cfg.write_text(CONFIG.read_text().replace("torque_limit_nm = 10.0", "torque_limit_nm = 10.0\nmotor_counts_per_rev = 400000"))
+    limit = "torque_limit_nm = 10.0"
+    cfg.write_text(CONFIG.read_text().replace(limit, f"{limit}\nmotor_counts_per_rev = 400000"))
     with pytest.raises(ConfigError) as exc:
         resolve(cfg)
     text = str(exc.value)
@@ -148,8 +164,15 @@ def test_the_controller_process_runs_the_pendulum_without_importing_it(tmp_path,
     try:
         bench.rig("--plant", PENDULUM, "--config", str(config))
         ctrl = subprocess.run(
-            [PY, str(ROOT / "tests" / "controller_modules.py"), "--config", str(config), "--out", str(tmp_path / "c")]
-            + bench.bus_args(),
+            [
+                PY,
+                str(ROOT / "tests" / "controller_modules.py"),
+                "--config",
+                str(config),
+                "--out",
+                str(tmp_path / "c"),
+                *bench.bus_args(),
+            ],
             capture_output=True,
             text=True,
             timeout=300,

@@ -20,9 +20,9 @@ from canrig.firmware_py.apps import APPS, default_law
 from canrig.firmware_py.config import ControllerSetup, controller_setup_from_doc
 from canrig.firmware_py.laws.registry import source_file, source_sha256
 from canrig.rig_sim.config import RigSetup, rig_setup_from_doc
-from canrig.tools.run.plugin_plant import controller_scaling, fill_application
 from canrig.runtime.configfile import ConfigError, ParamError, bind, locate, read_toml, require, to_table
 from canrig.runtime.faultbus import parse_fault
+from canrig.tools.run.plugin_plant import controller_scaling, fill_application
 
 __all__ = ["BUSES", "MODES", "Resolved", "RunParams", "resolve", "resolve_doc", "write_config"]
 
@@ -64,6 +64,8 @@ class RunParams:
     #: For a plant that is not one of the papers' (a plug-in the rig loads): the controller's
     #: application whose feedback it reports, ``sea`` (motor and load encoder) or ``arm2`` (joint
     #: positions); its ``[controller.<application>]`` table is the controller's side of the plant.
+    #: ``canrig run`` fills it from the plant's feedback role, and the application's encoder keys
+    #: from the plant's encoders (a value given must agree): ``canrig.tools.run.plugin_plant``.
     application: str = ""
     #: Written by canrig: the file defining a law that is not canrig's own ("" otherwise).
     law_source: str = ""

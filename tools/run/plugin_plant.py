@@ -43,7 +43,8 @@ def fill_application(run: dict[str, Any], file: str | Path | None, source: str |
     if not isinstance(spec, str) or spec in APPS:
         return
     try:
-        role = plant_class(spec).feedback_role
+        cls: Any = plant_class(spec)  # the protocol's properties are class attributes of a plant
+        role: str = cls.feedback_role
     except PluginError as exc:
         raise ConfigError(
             f"run.plant: {exc}", file=file, line=locate(source, "run", "plant"), key="run.plant"
