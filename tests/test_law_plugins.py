@@ -242,7 +242,8 @@ def test_a_plugin_law_on_a_plugin_plant(tmp_path):
     assert outcome.exit_code == 0 and m["completed"]
     assert tomllib.loads((out / "config.toml").read_text())["run"]["application"] == "sea"
     cols = _columns(out)
-    assert abs(cols["theta_rad"][-1] - 0.5) < 0.01 and set(cols["q_rad"]) == {0.0}  # no load encoder
+    assert abs(cols["theta_rad"][-1] - 0.5) < 0.01
+    assert cols["q_rad"] == cols["theta_rad"]  # no load encoder: the link is the motor (link_encoder = false)
     bad = tmp_path / "bad.toml"
     bad.write_text('[run]\nplant = "./no_such_plant.py:P"\n')
     with pytest.raises(ConfigError, match=r"bad\.toml:2: run\.plant: plant './no_such_plant\.py:P': no file"):

@@ -22,7 +22,7 @@ from canrig.firmware_py.laws.registry import source_file, source_sha256
 from canrig.rig_sim.config import RigSetup, rig_setup_from_doc
 from canrig.runtime.configfile import ConfigError, ParamError, bind, locate, read_toml, require, to_table
 from canrig.runtime.faultbus import parse_fault
-from canrig.tools.run.plugin_plant import controller_scaling, fill_application
+from canrig.tools.run.plugin_plant import controller_scaling
 
 __all__ = ["BUSES", "MODES", "Resolved", "RunParams", "resolve", "resolve_doc", "write_config"]
 
@@ -205,11 +205,10 @@ def _resolve(
     if "plant" in run_table and "law" not in run_table and run_table["plant"] in APPS:
         run_table["law"] = default_law(run_table["plant"])
     _default_topology(run_table)
-    fill_application(run_table, config_file, source)  # a plug-in plant: its feedback kind's application
     run = bind(RunParams, run_table, name="run", file=config_file, source=source)
     doc["run"] = to_table(run)
     rig = rig_setup_from_doc(doc, file=config_file, source=source)
-    controller_scaling(doc, rig, config_file, source)  # ... and its encoders' counts, for the controller
+    controller_scaling(doc, rig, config_file, source)  # a plug-in plant's encoder counts, for the controller
     ctrl = controller_setup_from_doc(doc, file=config_file, source=source)
     run = _with_law_source(run, ctrl.law_cls)
     full = {"run": _run_table(run)}

@@ -2,12 +2,13 @@
 
 The controller never imports a plant (:mod:`canrig.firmware_py` reads only ``[run]`` and
 ``[controller...]``), so for a plant that is not one of the papers' (``run.plant =
-"examples/pendulum.py:Pendulum"``) this module reads the plant once, on the rig's side, and writes
-into the effective configuration what the controller needs of it, all the DBC contract allows:
+"examples/pendulum.py:Pendulum"``) the effective configuration carries what the controller needs
+of it, all the DBC contract allows:
 
-- ``run.application``: the application of the plant's feedback kind,
-  :data:`canrig.dbc.canopen.FEEDBACK_LAYOUTS` ``[feedback_role]`` (``encoders`` -> ``sea``,
-  ``joint_position`` -> ``arm2``), unless the configuration names it (then it must agree);
+- ``run.application``: the application of the plant's feedback kind (``encoders`` -> ``sea``,
+  ``joint_position`` -> ``arm2``), which :func:`canrig.tools.run.config.resolve` finds from the
+  plant's ``feedback_role`` and ``node_ids`` unless the configuration names it; a named one must
+  report the plant's feedback (checked here);
 - the application's encoder scaling, from the plant's built encoders (``[rig.plant]``): for
   ``sea``, ``[controller.sea]`` ``motor_counts_per_rev``, ``link_counts_per_rev`` and
   ``link_encoder`` (``false`` when the drive has the motor encoder only: the link is then the
@@ -28,47 +29,30 @@ from canrig.firmware_py.apps import APPS
 from canrig.rig_sim.config import RigSetup
 from canrig.rig_sim.plants import make_plant, plant_class
 from canrig.runtime.configfile import ConfigError, locate
-from canrig.runtime.errors import PluginError
 
-__all__ = ["controller_scaling", "fill_application"]
-
-
-def fill_application(run: dict[str, Any], file: str | Path | None, source: str | None) -> None:
-    """Set ``run["application"]`` for a plug-in plant from its feedback role (in place).
-
-    :raises ConfigError: if the plant cannot be loaded (``run.plant``) or the configuration's
-        ``run.application`` is not the application of the plant's feedback kind.
-    """
-    spec = run.get("plant", "sea")
-    if not isinstance(spec, str) or spec in APPS:
-        return
-    try:
-        cls: Any = plant_class(spec)  # the protocol's properties are class attributes of a plant
-        role: str = cls.feedback_role
-    except PluginError as exc:
-        raise ConfigError(
-            f"run.plant: {exc}", file=file, line=locate(source, "run", "plant"), key="run.plant"
-        ) from None
-    app = FEEDBACK_LAYOUTS[role]
-    given = run.get("application", "")
-    if given and given != app:
-        raise ConfigError(
-            f"run.application = {given!r}: plant {spec} reports feedback role {role!r}, whose application is {app!r}",
-            file=file,
-            line=locate(source, "run", "application"),
-            key="run.application",
-        )
-    run["application"] = app
+__all__ = ["controller_scaling"]
 
 
 def controller_scaling(doc: dict[str, Any], rig: RigSetup, file: str | Path | None, source: str | None) -> None:
-    """Write the plug-in plant's encoder scaling into ``doc["controller"][application]`` (in place).
+    """Check ``doc["run"]["application"]`` against the plug-in plant's feedback role and write the
+    plant's encoder scaling into ``doc["controller"][application]`` (in place).
 
-    :raises ConfigError: for a configured value that differs from the plant's, naming the key.
+    :raises ConfigError: for an application that does not report the plant's feedback, or a
+        configured value that differs from the plant's, naming the key.
     """
     app = doc["run"].get("application", "")
     if not app or rig.plant in APPS:
         return
+    cls: Any = plant_class(rig.plant)  # the protocol's properties are class attributes of a plant
+    role: str = cls.feedback_role
+    if APPS[app][0].feedback_role != role:
+        raise ConfigError(
+            f"run.application = {app!r}: plant {rig.plant} reports feedback role {role!r}, whose application is "
+            f"{FEEDBACK_LAYOUTS[role]!r}",
+            file=file,
+            line=locate(source, "run", "application"),
+            key="run.application",
+        )
     encoders = make_plant(rig.plant, rig.plant_params).encoders
     values: dict[str, Any]
     if app == "sea":
