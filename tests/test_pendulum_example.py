@@ -191,3 +191,36 @@ def test_the_controller_process_runs_the_pendulum_without_importing_it(tmp_path,
     alone = (tmp_path / "c" / "samples.csv").read_text().splitlines()
     ours = (lockstep_run / "samples.csv").read_text().splitlines()
     assert alone == ours
+
+
+_ARM_LIKE = """
+from canrig.rig_sim.encoders import AbsoluteEncoder
+
+class TwoJoints:
+    Params = None
+    node_ids = (1, 2)
+    feedback_role = "joint_position"
+    max_step_s = 1e-3
+
+    def __init__(self, params):
+        self.encoders = ((AbsoluteEncoder({counts}),), (AbsoluteEncoder({other}),))
+        self.peak_torque_nm = (10.0, 10.0)
+
+    def initial_state(self):
+        return [0.0, 0.0, 0.0, 0.0]
+
+    def derivatives(self, t, x, torques):
+        return [x[2], x[3], torques[0], torques[1]]
+
+    def sensor_angles(self, x):
+        return ((x[0],), (x[1],))
+"""
+
+
+def test_a_plug_in_with_the_arm_s_feedback_gets_the_arm_s_application_and_its_joint_counts(tmp_path):
+    (tmp_path / "two.py").write_text(_ARM_LIKE.format(counts=65536, other=65536), encoding="utf-8")
+    doc = resolve(None, {"plant": f"{tmp_path / 'two.py'}:TwoJoints", "law": "tanh"}).doc
+    assert doc["run"]["application"] == "arm2" and doc["controller"]["arm2"]["counts_per_rev"] == 65536
+    (tmp_path / "mixed.py").write_text(_ARM_LIKE.format(counts=65536, other=131072), encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"its joints' encoders count \[65536, 131072\] per turn"):
+        resolve(None, {"plant": f"{tmp_path / 'mixed.py'}:TwoJoints", "law": "tanh"})
