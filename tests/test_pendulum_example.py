@@ -114,6 +114,15 @@ def test_the_lockstep_trace_replays_identical(lockstep_run):
     assert "IDENTICAL: 3000 ticks" in done.stdout
 
 
+def test_with_the_rig_as_a_process_the_lockstep_trace_is_the_same(lockstep_run, tmp_path):
+    """``--rig process``: the pendulum in a ``canrig rig`` child on a bus server, frame for frame
+    the in-process run (the trace digest covers every frame both ways)."""
+    process_run = _run(tmp_path, "--rig", "process")
+    digest = json.loads((process_run / "metrics.json").read_text())["trace_digest"]
+    assert digest == json.loads((lockstep_run / "metrics.json").read_text())["trace_digest"]
+    assert json.loads((process_run / "metrics.json").read_text())["rig_mode"] == "process"
+
+
 def test_the_effective_configuration_carries_what_the_controller_needs_of_the_plant(monkeypatch):
     monkeypatch.chdir(ROOT)
     doc = resolve(CONFIG).doc
