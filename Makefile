@@ -3,9 +3,12 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.canrig-installed
-# mypy reads the sources through the canrig namespace: a tree of links, canrig/<folder> -> <folder>
+# mypy reads the sources as they install: a tree of links, canrig/<folder> -> <folder>, and the
+# package canrig itself (its folder is tools/api: canrig/<file> -> tools/api/<file>); the examples
+# (examples/*.py, checked against the law protocol) as top-level modules beside it
 TYPECHECK := $(VENV)/typecheck
 FOLDERS   := dbc firmware_py rig_sim runtime tools
+API       := tools/api
 
 .PHONY: demo test test-socketcan goldens lint format venv docs results clean mutate
 
@@ -36,9 +39,11 @@ goldens: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	@mkdir -p $(TYPECHECK)/canrig
+	@rm -rf $(TYPECHECK)/examples && mkdir -p $(TYPECHECK)/canrig $(TYPECHECK)/examples
 	@for d in $(FOLDERS); do ln -sfn $(CURDIR)/$$d $(TYPECHECK)/canrig/$$d; done
-	cd $(TYPECHECK) && $(CURDIR)/$(VENV)/bin/mypy --config-file $(CURDIR)/pyproject.toml -p canrig
+	@for f in $(API)/*.py; do ln -sfn $(CURDIR)/$$f $(TYPECHECK)/canrig/$$(basename $$f); done
+	@for f in examples/*.py; do ln -sfn $(CURDIR)/$$f $(TYPECHECK)/examples/$$(basename $$f); done
+	cd $(TYPECHECK) && $(CURDIR)/$(VENV)/bin/mypy --config-file $(CURDIR)/pyproject.toml -p canrig -p examples
 
 # mutation testing (slow, not in CI): one module at a time under nice -n 19; MODULES="firmware_py.limit ..."
 mutate: $(STAMP)

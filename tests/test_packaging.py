@@ -1,7 +1,8 @@
 """One import name: installing canrig adds ``canrig`` to site-packages and nothing else.
 
 The source folders keep their places (``firmware_py/``, ``rig_sim/``, ``dbc/``, ``tools/``) and are
-mapped under the ``canrig`` namespace by ``pyproject.toml``. These tests build the real wheel, read
+mapped under the ``canrig`` package by ``pyproject.toml``; the package ``canrig`` itself (the
+Python API, ``import canrig; canrig.run(...)``) is the folder ``tools/api``. These tests build the real wheel, read
 what it would install, and run canrig from a folder that has ``dbc/`` and ``tools/`` packages of its
 own (CAN engineers keep their DBC files in exactly such a folder).
 """
@@ -21,26 +22,37 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SOURCE_FOLDERS = ("dbc", "firmware_py", "rig_sim", "runtime", "tools")
+#: The folder of the package ``canrig`` itself (its ``__init__`` is the Python API).
+API_FOLDER = "tools/api"
 
 
 def _pyproject() -> dict:
     return tomllib.loads((ROOT / "pyproject.toml").read_text())
 
 
+def _package_name(folder: str) -> str:
+    """The name a folder installs as: ``tools/api`` -> ``canrig``, ``tools/run`` -> ``canrig.tools.run``."""
+    if folder == API_FOLDER or folder.startswith(API_FOLDER + "/"):
+        return "canrig" + folder[len(API_FOLDER) :].replace("/", ".")
+    return "canrig." + folder.replace("/", ".")
+
+
 def test_every_package_folder_is_listed():
-    """The explicit package list cannot drift from the folders: every folder with an __init__.py."""
+    """The explicit package list cannot drift from the folders: every folder with an __init__.py,
+    under the name it installs as (``tools/api`` as ``canrig``, not also as ``canrig.tools.api``)."""
     on_disk = sorted(
-        "canrig." + p.parent.relative_to(ROOT).as_posix().replace("/", ".")
+        _package_name(p.parent.relative_to(ROOT).as_posix())
         for top in SOURCE_FOLDERS
         for p in (ROOT / top).rglob("__init__.py")
     )
     listed = sorted(_pyproject()["tool"]["setuptools"]["packages"])
     assert listed == on_disk
+    assert "canrig" in listed and "canrig.tools.api" not in listed
 
 
 def test_each_source_folder_maps_under_canrig():
     mapping = _pyproject()["tool"]["setuptools"]["package-dir"]
-    assert mapping == {f"canrig.{top}": top for top in SOURCE_FOLDERS}
+    assert mapping == {"canrig": API_FOLDER, **{f"canrig.{top}": top for top in SOURCE_FOLDERS}}
 
 
 @pytest.fixture(scope="module")
@@ -72,6 +84,42 @@ def test_the_wheel_installs_one_top_level_name(wheel):
     # the contract travels with the code
     assert "canrig/dbc/canrig.dbc" in names
     assert "canrig/rig_sim/__main__.py" in names and "canrig/firmware_py/__main__.py" in names
+    # the API folder installs once, as the package canrig
+    assert "canrig/__init__.py" in names
+    assert not [n for n in names if n.startswith("canrig/tools/api/")]
+
+
+def test_the_installed_wheel_gives_the_api(wheel, tmp_path):
+    """``pip install`` of the real wheel (not editable): ``import canrig`` is the API, the
+    subpackages come from the same installation, and ``canrig.run`` runs from it."""
+    target = tmp_path / "site"
+    argv = [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--disable-pip-version-check"]
+    res = subprocess.run([*argv, "--target", str(target), str(wheel)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    code = (
+        "import sys, canrig\n"
+        "assert 'numpy' not in sys.modules, 'import canrig imported numpy'\n"
+        "import canrig.dbc, canrig.tools.run.session\n"
+        "r = canrig.run(law='rise-fir', duration_s=0.2, out=sys.argv[1])\n"
+        "print(canrig.__file__, canrig.dbc.__file__, canrig.tools.run.session.__file__, sep='\\n')\n"
+        "print(r.exit_code, len(r.samples['t_s']), r.metrics['ticks'])\n"
+    )
+    # PYTHONPATH puts the installed copy before the editable install of this checkout
+    env = {**{k: v for k, v in os.environ.items() if k != "PYTHONPATH"}, "PYTHONPATH": str(target)}
+    user = tmp_path / "elsewhere"
+    user.mkdir()
+    res = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "run")],
+        cwd=user,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr
+    *files, last = res.stdout.split("\n")[:-1]
+    assert all(Path(f).resolve().is_relative_to(target.resolve()) for f in files), files
+    assert last == "0 200 200"
 
 
 def test_entry_point_names_the_namespace(wheel):

@@ -27,14 +27,39 @@ logger = logging.getLogger(__name__)
 
 
 def modules_of(package: str) -> list[str]:
-    """Dotted names of *package* and every module below it, sorted; private ones (``_x``) left out."""
+    """Dotted names of *package* and every module below it, sorted; private ones (``_x``) left out,
+    and so is a folder ``pyproject.toml`` installs under another name (``tools/api`` is the package
+    ``canrig``, not ``canrig.tools.api``: it is documented once, under the name it installs as)."""
     pkg = importlib.import_module(package)
     names = [package]
+    aliases = _aliases()
     for info in pkgutil.walk_packages(pkg.__path__, prefix=package + "."):
         if any(part.startswith("_") for part in info.name.split(".")):
             continue
+        if any(info.name == a or info.name.startswith(a + ".") for a in aliases):
+            continue
         names.append(info.name)
     return sorted(names)
+
+
+def _package_dirs() -> dict[str, str]:
+    import tomllib
+    from pathlib import Path
+
+    pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
+    return tomllib.loads(pyproject.read_text(encoding="utf-8"))["tool"]["setuptools"]["package-dir"]
+
+
+def _aliases() -> set[str]:
+    """Dotted names under which a mapped folder would also be found by walking its parent folder's
+    package (``canrig.tools.api`` for ``"canrig" = "tools/api"``)."""
+    mapping = _package_dirs()
+    out = set()
+    for folder in mapping.values():
+        for parent, parent_folder in mapping.items():
+            if folder != parent_folder and folder.startswith(parent_folder + "/"):
+                out.add(parent + "." + folder[len(parent_folder) + 1 :].replace("/", "."))
+    return out
 
 
 def own_members(module: ModuleType) -> list[str]:
