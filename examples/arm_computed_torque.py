@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from canrig.firmware_py.laws.protocol import ArmInput
+from canrig.firmware_py.laws.protocol import ArmInput, ArmLaw
 from canrig.runtime.configfile import require
 
 
@@ -63,7 +64,8 @@ class ComputedTorqueParams:
 class ComputedTorque:
     """Computed torque (inverse dynamics plus PD on the tracking error); see the module docstring."""
 
-    Params = ComputedTorqueParams
+    # annotated as the protocol declares it (a class variable), so mypy can check the class against it
+    Params: ClassVar[type | None] = ComputedTorqueParams
     plants = ("arm2",)
     #: Extra samples.csv columns: the commanded acceleration of each joint.
     log_columns = ("v1_rad_s2", "v2_rad_s2")
@@ -107,3 +109,7 @@ class ComputedTorque:
     def log_row(self) -> tuple[float, ...]:
         """The values of :attr:`log_columns` after the last :meth:`update`."""
         return self._v
+
+
+#: mypy checks the class against the law protocol (make lint)
+_PROTOCOL: type[ArmLaw] = ComputedTorque

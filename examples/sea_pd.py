@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from canrig.firmware_py.laws.protocol import SeaInput
+from canrig.firmware_py.laws.protocol import SeaInput, SeaLaw
 from canrig.runtime.configfile import require
 
 
@@ -31,9 +32,9 @@ class PDGravityParams:
     """Table ``[controller.law]`` of :class:`PDGravity`."""
 
     #: Proportional gain on the motor position error theta_d - theta (Nm/rad).
-    kp_nm_per_rad: float = 8.0
+    kp_nm_per_rad: float = 150.0
     #: Derivative gain on the motor velocity error theta_d' - theta' (Nm s/rad).
-    kd_nm_s_per_rad: float = 1.8
+    kd_nm_s_per_rad: float = 4.0
     #: G = m g l of the link, the gravity torque at q = 90 deg (Nm); 0 switches the compensation off.
     gravity_nm: float = 6.7
 
@@ -46,7 +47,8 @@ class PDGravityParams:
 class PDGravity:
     """PD on the motor plus gravity compensation of the link (see the module docstring)."""
 
-    Params = PDGravityParams
+    # annotated as the protocol declares it (a class variable), so mypy can check the class against it
+    Params: ClassVar[type | None] = PDGravityParams
     plants = ("sea",)
     #: Extra samples.csv columns: the two terms of the torque.
     log_columns = ("pd_nm", "gravity_comp_nm")
@@ -72,3 +74,7 @@ class PDGravity:
     def log_row(self) -> tuple[float, ...]:
         """The values of :attr:`log_columns` after the last :meth:`update`."""
         return (self._pd, self._g)
+
+
+#: mypy checks the class against the law protocol (make lint)
+_PROTOCOL: type[SeaLaw] = PDGravity

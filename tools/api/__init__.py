@@ -152,9 +152,9 @@ def sweep(
     from canrig.tools.sweep import run_sweep
 
     if laws is None:
-        from canrig.firmware_py.apps import laws_for
+        from canrig.firmware_py.apps import default_law
 
-        laws = laws_for(plant)[:1]
+        laws = (default_law(plant),)
     out_dir = Path(out) if out is not None else _default_dir(plant, "sweep")
     return run_sweep(
         out_dir,

@@ -102,9 +102,9 @@ def _main(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     rows = table_rows(outcome.doc, code="")
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    for r in rows:
-        print("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))).rstrip())
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    for row in rows:
+        print("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(row, widths))).rstrip())
     print(f"compare: {outcome.out_dir} (compare.md, compare.json{'' if args.no_plot else ', compare.png'}, runs/)")
     for r in outcome.runs:
         if r.exit_code != 0:

@@ -83,10 +83,10 @@ class LawRun:
         return cls(law, outcome.out_dir, outcome.exit_code, outcome.metrics, limit_ticks, curves)
 
     def compute_us(self) -> dict[str, Any] | None:
-        """The law's compute time per tick (``metrics.json`` ``law.compute_us``: p50, p99, max),
-        ``None`` where the run does not report it."""
-        law = self.metrics.get("law")
-        stats = law.get("compute_us") if isinstance(law, dict) else None
+        """The application's compute time per tick, the law included (``metrics.json``
+        ``law_compute.compute_us``: p50, p99, max), ``None`` where the run does not report it."""
+        block = self.metrics.get("law_compute")
+        stats = block.get("compute_us") if isinstance(block, dict) else None
         return stats if isinstance(stats, dict) else None
 
     def to_json(self, base: Path | None = None) -> dict[str, Any]:
