@@ -190,3 +190,43 @@ def test_ctrl_c_keeps_what_finished(tmp_path):
     assert not (tmp_path / "runs" / "3-rise-zvdd").exists()
     assert "**Interrupted**" in (tmp_path / "compare.md").read_text()
     assert "interrupted after 2 of 3 laws" in stderr
+
+
+RAISING_LAW = '''
+
+class Breaks:
+    """Holds the motor at zero torque, then raises at tick 300."""
+
+    Params = None
+
+    def __init__(self, params, period_s):
+        self.period_s = period_s
+        self.reset()
+
+    def reset(self):
+        self.k = 0
+
+    def update(self, x):
+        self.k += 1
+        if self.k > 300:
+            raise RuntimeError("gain table exhausted")
+        return 0.0
+'''
+
+
+def test_a_plug_in_law_that_raises_faults_alone(tmp_path):
+    """Two laws, one of them a file that raises: its run is a safe stop naming the law, the other
+    completes, the comparison exits 1 and says which."""
+    law = tmp_path / "breaks.py"
+    law.write_text(RAISING_LAW)
+    code, stdout, err = _cli(
+        "compare", "--law", "rise-fir", "--law", f"{law}:Breaks", "--duration", "1", "--out", str(tmp_path / "out")
+    )
+    assert code == 1, stdout + err
+    good, bad = json.loads((tmp_path / "out" / "compare.json").read_text())["laws"]
+    assert good["exit_code"] == 0 and good["ticks"] == 1000
+    assert bad["exit_code"] == 1 and bad["ticks"] < 1000
+    (fault,) = bad["faults"]
+    assert "gain table exhausted" in fault["detail"] and "Breaks" in fault["detail"]
+    assert f"{law}:Breaks: faulted" in err
+    assert "| run " in (tmp_path / "out" / "compare.md").read_text()
