@@ -105,3 +105,26 @@ def test_arm_computed_torque_tracks(tmp_path):
     # limiter clamps (the guarantee around any law)
     j1 = m["joints"][0]
     assert j1["limit_hit"] is True and j1["peak_torque_nm"] == pytest.approx(j1["torque_limit_nm"])
+
+
+def _blocks(page: Path, lang: str) -> list[str]:
+    text = page.read_text(encoding="utf-8")
+    return [b.split("\n```", 1)[0] for b in text.split(f"```{lang}\n")[1:]]
+
+
+def test_the_own_controller_page_runs_as_written(tmp_path, monkeypatch):
+    """The law file and configuration of docs/own-controller.md, saved as the page says, give the
+    lockstep output the page shows (same lines, same digest): a reader who copies them gets it."""
+    page = ROOT / "docs" / "own-controller.md"
+    (law,) = [b for b in _blocks(page, "python") if "class PD:" in b]
+    (config,) = [b for b in _blocks(page, "toml") if "[controller.law]" in b]
+    (tmp_path / "my_pd.py").write_text(law)
+    (tmp_path / "config.toml").write_text(config)
+    monkeypatch.chdir(tmp_path)
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        assert main(["run", "--law", "./my_pd.py:PD", "--config", "config.toml", "--out", "runs/lockstep"]) == 0
+    printed = out.getvalue().splitlines()
+    shown = page.read_text(encoding="utf-8").splitlines()
+    start = shown.index(printed[0])
+    assert shown[start : start + len(printed)] == printed
