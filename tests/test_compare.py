@@ -61,7 +61,7 @@ def test_outputs_hold_each_run_folders_metrics(two_laws):
     (row,) = [line for line in md.splitlines() if line.startswith("| overshoot (deg)")]
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[1:] == [f"{math.degrees(rise['overshoot_rad']):.3f}", f"{math.degrees(sgc['overshoot_rad']):.3f}"]
-    assert (two_laws / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (two_laws / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "](compare.png)" in md
 
 
 def test_a_laws_run_is_the_run_canrig_run_makes(two_laws, tmp_path):
@@ -152,7 +152,7 @@ def test_runs_adds_the_sweeps_distributions(tmp_path):
     stats = sweep["per_law"]["rise-zvdd"]["residual_deg"]
     (row,) = [line for line in (tmp_path / "compare.md").read_text().splitlines() if "residual, deg pp" in line]
     assert f"{stats['p5']:.3f} / {stats['p50']:.3f} / {stats['p95']:.3f}" in row
-    assert not (tmp_path / "compare.png").exists()
+    assert not (tmp_path / "compare.png").exists() and "compare.png" not in (tmp_path / "compare.md").read_text()
 
 
 def test_ctrl_c_keeps_what_finished(tmp_path):

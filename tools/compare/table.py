@@ -246,8 +246,9 @@ def _mc(per: dict[str, Any], law: str, cell: Any) -> str:
     return "-" if entry is None else str(cell(entry))
 
 
-def markdown(doc: dict[str, Any]) -> str:
-    """``compare.md``: what was compared, the table, the faults, where the run folders are."""
+def markdown(doc: dict[str, Any], plot: bool = True) -> str:
+    """``compare.md``: what was compared, the table, the faults, where the run folders are (and,
+    with *plot*, the overlay ``compare.png``)."""
     rows = table_rows(doc)
     lines = [
         f"# {doc['plant']}: {', '.join(r['law'] for r in doc['laws']) or '(no run finished)'}",
@@ -286,7 +287,9 @@ def markdown(doc: dict[str, Any]) -> str:
             f"Monte Carlo: `sweep/` ({mc['runs_done']} of {mc['runs']} drawn plants, seed {mc['seed']}; "
             "the distributions of `canrig sweep`, docs/sweep.md)."
         )
-    lines += ["", "![positions, errors and torques of every law](compare.png)", ""]
+    lines.append("")
+    if plot:
+        lines += ["![positions, errors and torques of every law](compare.png)", ""]
     return "\n".join(lines)
 
 
@@ -295,8 +298,9 @@ def write_outputs(
 ) -> None:
     """Write ``compare.json`` and ``compare.md``; with *joints* also ``compare.png`` from *runs*."""
     (out_dir / "compare.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-    (out_dir / "compare.md").write_text(markdown(doc), encoding="utf-8")
-    if joints and runs and any(r.curves for r in runs):
+    drawn = bool(joints and runs and any(r.curves for r in runs))
+    (out_dir / "compare.md").write_text(markdown(doc, plot=drawn), encoding="utf-8")
+    if drawn:
         from canrig.tools.compare.plot import plot_compare
 
         plot_compare(runs, joints, out_dir / "compare.png", f"{doc['plant']}: {len(runs)} laws on the same rig")
