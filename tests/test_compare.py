@@ -52,6 +52,7 @@ def test_outputs_hold_each_run_folders_metrics(two_laws):
         metrics = json.loads((two_laws / entry["run_folder"] / "metrics.json").read_text())
         assert entry["trace_digest"] == metrics["trace_digest"]
         assert entry["exit_code"] == 0 and entry["ticks"] == 1000
+        assert entry["compute_us"] == metrics["law_compute"]["compute_us"] and entry["compute_us"]["p99"] > 0
         (joint,) = entry["joints"]
         for key, value in metrics["joints"][0].items():
             assert joint[key] == value, key
@@ -62,6 +63,23 @@ def test_outputs_hold_each_run_folders_metrics(two_laws):
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[1:] == [f"{math.degrees(rise['overshoot_rad']):.3f}", f"{math.degrees(sgc['overshoot_rad']):.3f}"]
     assert (two_laws / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "](compare.png)" in md
+
+
+def test_the_arm_gets_a_row_per_joint(tmp_path):
+    law = f"{Path(__file__).resolve().parent.parent / 'examples' / 'arm_computed_torque.py'}:ComputedTorque"
+    code, stdout, err = _cli(
+        "compare", "--plant", "arm2", "--law", "atan", "--law", law, "--duration", "1", "--out", str(tmp_path)
+    )
+    assert code == 0, err
+    doc = json.loads((tmp_path / "compare.json").read_text())
+    assert [[j["name"] for j in r["joints"]] for r in doc["laws"]] == [["joint1", "joint2"]] * 2
+    md = (tmp_path / "compare.md").read_text()
+    for name in ("joint1", "joint2"):
+        assert f"| settling time (s), {name}" in md and f"| peak torque (Nm), {name}" in md
+    assert "residual vibration" not in md  # tracking joints have none: the row is left out
+    # computed torque asks joint 1 for more than its 120 Nm at the start; atan is bounded
+    assert [r["joints"][0]["limit_ticks"] > 0 for r in doc["laws"]] == [False, True]
+    assert "ticks beyond the 120 Nm limit, joint1" in stdout
 
 
 def test_a_laws_run_is_the_run_canrig_run_makes(two_laws, tmp_path):
