@@ -44,7 +44,7 @@ def plot_compare(runs: Sequence[Any], joints: Sequence[Any], path: str | Path, t
             label = run.law + ("" if run.exit_code == 0 else f" ({run.status.split(':')[0]})")
             t = curve["t_s"]
             if not ref_drawn:
-                pos_ax.plot(t, curve["reference_rad"], "k--", lw=1.0, label="reference")
+                pos_ax.plot(t, curve["reference_rad"], "k--", lw=0.9, label="reference", zorder=5)
                 ref_drawn = True
             pos_ax.plot(t, curve["position_rad"], color=color, lw=1.2, label=label)
             err_deg = np.degrees(np.abs(curve["error_rad"]))
