@@ -300,7 +300,7 @@ def write_outputs(
     (out_dir / "compare.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     drawn = bool(joints and runs and any(r.curves for r in runs))
     (out_dir / "compare.md").write_text(markdown(doc, plot=drawn), encoding="utf-8")
-    if drawn:
+    if drawn and joints:
         from canrig.tools.compare.plot import plot_compare
 
         plot_compare(runs, joints, out_dir / "compare.png", f"{doc['plant']}: {len(runs)} laws on the same rig")
