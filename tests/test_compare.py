@@ -133,7 +133,7 @@ def test_a_faulted_run_exits_1_and_is_named(tmp_path):
     [
         (["--law", "rise-fir", "--law", "rise-fir"], "--law rise-fir is given twice"),
         (["--law", "rise-fir", "--law", "atan"], "run.law = 'atan'"),
-        (["--plant", "nope", "--law", "rise-fir"], "run.plant = 'nope'"),
+        (["--plant", "nope", "--law", "rise-fir"], "plant 'nope'"),
     ],
 )
 def test_bad_arguments_exit_2_before_anything_runs(tmp_path, argv, message):
