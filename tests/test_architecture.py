@@ -96,7 +96,24 @@ TOOLS_LAYERS: dict[str, set[str]] = {
     "monitor": {"bus", "run", "trace", "replay"},
     "bench": {"bus", "run", "trace", "sweep", "measure"},
     "report": {"bus", "run", "trace", "identify", "sweep"},
-    "cli": {"bench", "bus", "drive", "identify", "measure", "monitor", "replay", "report", "run", "sweep", "trace"},
+    "compare": {"bus", "run", "trace", "sweep"},
+    "scaffold": {"bus", "run", "trace", "replay"},
+    "api": {"bus", "run", "trace", "replay", "sweep", "compare"},
+    "cli": {
+        "bench",
+        "bus",
+        "compare",
+        "drive",
+        "identify",
+        "measure",
+        "monitor",
+        "replay",
+        "report",
+        "run",
+        "scaffold",
+        "sweep",
+        "trace",
+    },
 }
 
 #: Import circles that another change cuts: listed so that this test holds the line everywhere
