@@ -13,9 +13,15 @@ bus: feeding, tick segmentation, comparison), :mod:`~canrig.tools.replay.report`
 :mod:`~canrig.tools.replay.suite` (``canrig replay --all DIR``).
 """
 
-from canrig.tools.replay.engine import ReplaySetupError, replay_trace
-from canrig.tools.replay.report import ReplayReport, format_report, report_json
-from canrig.tools.trace.reader import TraceError, read_trace
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from canrig.tools.replay.engine import ReplaySetupError, replay_trace
+    from canrig.tools.replay.report import ReplayReport, format_report, report_json
+    from canrig.tools.trace.reader import TraceError, read_trace
 
 __all__ = [
     "ReplayReport",
@@ -26,3 +32,24 @@ __all__ = [
     "replay_trace",
     "report_json",
 ]
+
+# Imported on first use (PEP 562): the pytest plugin (:mod:`canrig.tools.replay.pytest_plugin`)
+# lives in this package and is loaded by every pytest run where canrig is installed, which should
+# not pay for the controller, the rig and the DBC until a golden is replayed.
+_WHERE = {
+    "ReplayReport": "canrig.tools.replay.report",
+    "ReplaySetupError": "canrig.tools.replay.engine",
+    "TraceError": "canrig.tools.trace.reader",
+    "format_report": "canrig.tools.replay.report",
+    "read_trace": "canrig.tools.trace.reader",
+    "replay_trace": "canrig.tools.replay.engine",
+    "report_json": "canrig.tools.replay.report",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        value = getattr(importlib.import_module(_WHERE[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
