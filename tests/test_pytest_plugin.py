@@ -57,6 +57,7 @@ def _project(tmp_path: Path, recorded: dict[str, Path], goldens: str = "tests/go
 
 def _pytest(proj: Path, *args: str) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
+    env["COLUMNS"] = "250"  # the short test summary's lines in full
     return subprocess.run(
         [sys.executable, "-m", "pytest", "-p", "no:randomly", "-p", "no:cacheprovider", "-rA", *args],
         cwd=proj,

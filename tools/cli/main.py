@@ -23,6 +23,7 @@ from canrig.tools.cli import (
     identify,
     memwatch,
     monitor,
+    new,
     replay,
     report,
     rig,
@@ -51,6 +52,7 @@ SUBCOMMANDS = (
     busserver,
     memwatch,
     check_law,
+    new,
 )
 
 

@@ -12,7 +12,6 @@ pytest.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -39,6 +38,8 @@ __all__ = [
 DEFAULT_TRACE_NAME = "trace.log.gz"
 #: The ``[run]`` key of a run's ``config.toml`` that holds the SHA-256 of a plug-in law's source file.
 LAW_SOURCE_KEY = "law_source_sha256"
+#: The entry-point group of registered law names.
+LAW_GROUP = "canrig.laws"
 
 
 class GoldenError(CanrigError, ValueError):
@@ -96,45 +97,29 @@ class LawSource:
         if not self.changed:
             return f"law {self.spec}: source {where} unchanged since the golden was recorded"
         if self.current_sha256 is None:
-            return f"law {self.spec}: its source {where} cannot be read (sha256 {self.recorded_sha256[:12]} recorded)"
+            return (
+                f"law {self.spec}: cannot be loaded to check its source against the recorded one "
+                f"(sha256 {self.recorded_sha256[:12]})"
+            )
         return (
             f"law {self.spec}: its source {where} changed since the golden was recorded "
             f"(sha256 {self.recorded_sha256[:12]} recorded, {self.current_sha256[:12]} now)"
         )
 
 
-def _sha256(path: Path) -> str | None:
-    try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError:
-        return None
-
-
-def _law_file(spec: str, config: Path) -> Path | None:
-    """The source file a law spec names: ``FILE.py:CLASS`` (relative to the configuration's folder
-    first, then the working directory), or ``module:CLASS`` found on ``sys.path``."""
-    target = spec.rpartition(":")[0] or spec
-    if target.endswith(".py"):
-        for base in (config.parent, Path.cwd()):
-            candidate = (base / target).resolve()
-            if candidate.is_file():
-                return candidate
-        return None
-    import importlib.util
-
-    try:
-        found = importlib.util.find_spec(target)
-    except (ImportError, ValueError):
-        return None
-    return Path(found.origin) if found is not None and found.origin else None
-
-
 def law_source(config: Path) -> LawSource | None:
     """The plug-in law of the run *config* describes and whether its source changed, or ``None``
-    for a law whose run recorded no source hash (the papers' laws).
+    for a law whose run recorded no source hash (canrig's own laws).
+
+    The law is loaded from its recorded ``[run] law`` spec as the replay loads it
+    (:func:`canrig.runtime.plugins.load`: a relative ``FILE.py`` from the working directory) and its
+    file hashed as the run hashed it (:func:`canrig.runtime.plugins.source_sha256`), against the
+    recorded ``[run] law_source_sha256``.
 
     :raises GoldenError: *config* cannot be read as TOML.
     """
+    from canrig.runtime.plugins import PluginError, load, source_file, source_sha256
+
     try:
         doc = tomllib.loads(config.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
@@ -144,8 +129,12 @@ def law_source(config: Path) -> LawSource | None:
     spec = run.get("law") if isinstance(run, dict) else None
     if not isinstance(recorded, str) or not recorded or not isinstance(spec, str):
         return None
-    path = _law_file(spec, config)
-    return LawSource(spec, path, recorded, _sha256(path) if path is not None else None)
+    try:
+        cls = load(spec, LAW_GROUP)
+    except PluginError:  # the replay reports why, in its own words
+        return LawSource(spec, None, recorded, None)
+    path = source_file(cls)
+    return LawSource(spec, path.resolve() if path else None, recorded, source_sha256(cls) or None)
 
 
 @dataclass

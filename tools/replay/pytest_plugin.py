@@ -18,10 +18,15 @@ trace replays identical, and lists what it rewrote at the end of the run.
 When the goldens' folder lies outside the paths pytest collects by default (``testpaths``, or the
 invocation folder), it is added to them; with paths on the command line it is collected only if
 it lies under one of them, or if ``--canrig-goldens`` names it.
+
+Goldens replay and record with pytest's rootdir as the working directory: a plug-in law named by
+a relative file (``[run] law = "./my_pd.py:PD"``) is read from there, as ``canrig run`` reads it
+from the folder it runs in.
 """
 
 from __future__ import annotations
 
+import os
 import tomllib
 import warnings
 from dataclasses import dataclass
@@ -154,6 +159,16 @@ class GoldenItem(pytest.Item):
         return self.path.parent
 
     def runtest(self) -> None:
+        # a plug-in law's relative spec (./my_pd.py:PD) is read from the working directory, as
+        # when the golden was recorded from the project's folder: replay from pytest's rootdir
+        cwd = os.getcwd()
+        os.chdir(self.config.rootpath)
+        try:
+            self._runtest()
+        finally:
+            os.chdir(cwd)
+
+    def _runtest(self) -> None:
         from canrig.tools.replay.goldens import check
         from canrig.tools.trace.reader import TraceError
 
