@@ -38,8 +38,6 @@ __all__ = [
 DEFAULT_TRACE_NAME = "trace.log.gz"
 #: The ``[run]`` key of a run's ``config.toml`` that holds the SHA-256 of a plug-in law's source file.
 LAW_SOURCE_KEY = "law_source_sha256"
-#: The entry-point group of registered law names.
-LAW_GROUP = "canrig.laws"
 
 
 class GoldenError(CanrigError, ValueError):
@@ -112,13 +110,15 @@ def law_source(config: Path) -> LawSource | None:
     for a law whose run recorded no source hash (canrig's own laws).
 
     The law is loaded from its recorded ``[run] law`` spec as the replay loads it
-    (:func:`canrig.runtime.plugins.load`: a relative ``FILE.py`` from the working directory) and its
-    file hashed as the run hashed it (:func:`canrig.runtime.plugins.source_sha256`), against the
-    recorded ``[run] law_source_sha256``.
+    (:func:`canrig.firmware_py.laws.registry.load_law`: a relative ``FILE.py`` from the working
+    directory) and its file hashed as the run hashed it
+    (:func:`canrig.firmware_py.laws.registry.source_sha256`), against the recorded
+    ``[run] law_source_sha256``.
 
     :raises GoldenError: *config* cannot be read as TOML.
     """
-    from canrig.runtime.plugins import PluginError, load, source_file, source_sha256
+    from canrig.firmware_py.laws.registry import load_law, source_file, source_sha256
+    from canrig.runtime.errors import PluginError
 
     try:
         doc = tomllib.loads(config.read_text(encoding="utf-8"))
@@ -130,7 +130,7 @@ def law_source(config: Path) -> LawSource | None:
     if not isinstance(recorded, str) or not recorded or not isinstance(spec, str):
         return None
     try:
-        cls = load(spec, LAW_GROUP)
+        cls = load_law(spec)
     except PluginError:  # the replay reports why, in its own words
         return LawSource(spec, None, recorded, None)
     path = source_file(cls)

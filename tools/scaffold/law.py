@@ -91,8 +91,8 @@ def _write(folder: Path, name: str, plant: str, files: list[str]) -> str:
     """Write every file but the golden's; returns the golden's folder name."""
     import tomli_w
 
+    from canrig.firmware_py.laws.registry import load_law
     from canrig.runtime.configfile import to_table
-    from canrig.runtime.plugins import load
 
     cls = class_name(name)
     golden = f"{plant}-{name}"
@@ -113,7 +113,7 @@ def _write(folder: Path, name: str, plant: str, files: list[str]) -> str:
         files.append(rel)
 
     put(f"{name}.py", templates.LAWS[plant])
-    law = load(f"{folder / name}.py:{cls}", "canrig.laws")  # the gains of config.toml from its Params
+    law = load_law(f"{folder / name}.py:{cls}")  # the gains of config.toml from its Params
     params = law.Params()  # type: ignore[attr-defined]  # the template defines it
     law_table = tomli_w.dumps({"controller": {"law": to_table(params)}}).strip()
     put("config.toml", templates.CONFIG, law_table=law_table)
