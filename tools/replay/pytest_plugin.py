@@ -29,7 +29,6 @@ from __future__ import annotations
 import os
 import tomllib
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +37,9 @@ import pytest
 __all__ = ["GoldenFailure", "GoldenFile", "GoldenItem", "GoldenWarning"]
 
 _ROOT = pytest.StashKey[Path]()
-_UPDATED = pytest.StashKey[list["_Rewrite"]]()
+#: The ``user_properties`` key of a golden's report that says it was recorded again (reports travel
+#: to the process that prints the summary, also under pytest-xdist).
+_RECORDED = "canrig_recorded_again"
 
 
 class GoldenWarning(UserWarning):
@@ -47,12 +48,6 @@ class GoldenWarning(UserWarning):
 
 class GoldenFailure(Exception):
     """A golden did not replay identical: the replay's report is the message."""
-
-
-@dataclass(frozen=True)
-class _Rewrite:
-    trace: Path
-    was: str
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -125,7 +120,6 @@ def pytest_configure(config: pytest.Config) -> None:
             )
         return
     config.stash[_ROOT] = root
-    config.stash[_UPDATED] = []
     explicit = config.args_source == pytest.Config.ArgsSource.ARGS
     wanted = not explicit or config.getoption("canrig_goldens") is not None
     if wanted and not _covered(root, config.args, config.invocation_params.dir):
@@ -145,6 +139,7 @@ class GoldenFile(pytest.File):
     """A golden's ``config.toml``: collects the golden's one item."""
 
     def collect(self) -> list[pytest.Item]:
+        """One :class:`GoldenItem`, named for the folder (relative to the goldens' folder)."""
         root = self.config.stash[_ROOT]
         folder = self.path.parent.resolve()
         name = folder.relative_to(root).as_posix() if folder != root else folder.name
@@ -156,9 +151,14 @@ class GoldenItem(pytest.Item):
 
     @property
     def folder(self) -> Path:
+        """The golden's run folder."""
         return self.path.parent
 
     def runtest(self) -> None:
+        """Replay the golden (with ``--canrig-update``: record it again if it is not up to date).
+
+        :raises GoldenFailure: it did not replay identical.
+        """
         # a plug-in law's relative spec (./my_pd.py:PD) is read from the working directory, as
         # when the golden was recorded from the project's folder: replay from pytest's rootdir
         cwd = os.getcwd()
@@ -206,12 +206,21 @@ class GoldenItem(pytest.Item):
         again = check(self.folder)
         if not again.identical:
             raise GoldenFailure(
-                f"{self.folder}: recorded again, but the new trace does not replay identical (is the law "
-                f"deterministic? canrig check-law says):\n{again.text()}"
+                f"{self.folder}: recorded again, but the new trace does not replay identical (a law that "
+                f"reads the wall clock or draws unseeded random numbers records another trace each time; "
+                f"`canrig check-law SPEC --plant P` says which):\n"
+                f"{again.text()}"
             )
-        self.config.stash[_UPDATED].append(_Rewrite(trace, was))
+        try:
+            where = trace.parent.resolve().relative_to(self.config.rootpath.resolve()).as_posix()
+        except ValueError:
+            where = str(trace.parent)
+        self.user_properties.append(
+            (_RECORDED, f"recorded again: {where}/ ({trace.name}, config.toml, metrics.json; was: {was})")
+        )
 
     def repr_failure(self, excinfo: pytest.ExceptionInfo[BaseException], style: Any = None) -> str | Any:
+        """The replay's report, or a trace or configuration error in one line; else pytest's own."""
         from canrig.runtime.errors import CanrigError
 
         if isinstance(excinfo.value, GoldenFailure):
@@ -221,21 +230,22 @@ class GoldenItem(pytest.Item):
         return super().repr_failure(excinfo, style=style)
 
     def reportinfo(self) -> tuple[Path, int | None, str]:
+        """The golden's ``config.toml`` and ``canrig golden NAME`` (the failure's heading)."""
         return self.path, None, f"canrig golden {self.name}"
 
 
 def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pytest.Config) -> None:
     if _ROOT not in config.stash or not config.getoption("canrig_update"):
         return
-    rewrites = config.stash[_UPDATED]
+    lines = [
+        value
+        for reports in terminalreporter.stats.values()
+        for report in reports
+        for key, value in getattr(report, "user_properties", ())
+        if key == _RECORDED
+    ]
     terminalreporter.write_sep("-", "canrig --canrig-update")
-    if not rewrites:
-        terminalreporter.write_line("no golden recorded again: every one collected replayed identical")
-    for r in rewrites:
-        try:
-            where = r.trace.parent.resolve().relative_to(config.rootpath.resolve())
-        except ValueError:
-            where = r.trace.parent
-        terminalreporter.write_line(
-            f"recorded again: {where.as_posix()}/ ({r.trace.name}, config.toml, metrics.json; was: {r.was})"
-        )
+    if not lines:
+        terminalreporter.write_line("no golden recorded again")
+    for line in lines:
+        terminalreporter.write_line(line)
