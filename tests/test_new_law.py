@@ -9,6 +9,7 @@ subprocesses, with the project's folder as the working directory, as a user runs
 
 from __future__ import annotations
 
+import hashlib
 import os
 import subprocess
 import sys
@@ -19,7 +20,6 @@ from pathlib import Path
 import pytest
 
 from canrig.tools.cli.main import main
-from canrig.tools.replay.goldens import check
 from canrig.tools.scaffold.law import class_name
 
 
@@ -76,11 +76,12 @@ def test_a_changed_law_fails_its_golden_saying_the_source_changed_and_update_rec
     law = project / "my_pd.py"
     golden = project / "tests/goldens/sea-my_pd"
 
-    # a comment: the same frames, another file; the golden passes and says the source changed
+    # a comment: the same frames, another file; the golden passes and warns that the source changed
     law.write_text(law.read_text() + "# a comment\n")
-    same = _check_in(project, golden)
-    assert same.identical and same.law is not None and same.law.changed
-    assert f"law ./my_pd.py:MyPd: its source {law.resolve()} changed since the golden was recorded" in same.law.text()
+    same = _pytest(fresh_python, project)
+    assert same.returncode == 0 and "3 passed, 1 warning" in same.stdout, same.stdout + same.stderr
+    assert "GoldenWarning" in same.stdout
+    assert f"law ./my_pd.py:MyPd: its source {law.resolve()} changed since the golden was recorded" in same.stdout
 
     # more link damping: changes the frames once the link moves (not the law at rest)
     law.write_text(law.read_text().replace("- p.kq_nm_s_per_rad * (", "- 1.1 * p.kq_nm_s_per_rad * ("))
@@ -95,19 +96,9 @@ def test_a_changed_law_fails_its_golden_saying_the_source_changed_and_update_rec
         updated.stdout
     )
     assert updated.returncode == 0 and "3 passed" in updated.stdout, updated.stdout + updated.stderr
-    assert _check_in(project, golden).up_to_date
+    assert golden.joinpath("config.toml").read_text().count(hashlib.sha256(law.read_bytes()).hexdigest()) == 1
     again = _pytest(fresh_python, project)
     assert again.returncode == 0 and "3 passed" in again.stdout, again.stdout + again.stderr
-
-
-def _check_in(project: Path, golden: Path):
-    """The golden's check from the project's folder (where its law's file is read from)."""
-    cwd = os.getcwd()
-    os.chdir(project)
-    try:
-        return check(golden.relative_to(project))
-    finally:
-        os.chdir(cwd)
 
 
 def test_an_existing_folder_is_refused_naming_it_and_left_alone(tmp_path, capsys):
