@@ -266,4 +266,6 @@ def test_the_installed_package_never_looks_for_the_repository():
         for p in (ROOT / top).rglob("*.py")
         if "parent.parent" in p.read_text() or "parents[" in p.read_text()
     ]
-    assert bad == []
+    # the scaffold's templates are the text of a user's project files (their tests find their own
+    # project root), not code of the installed package
+    assert bad == ["tools/scaffold/templates.py"]
