@@ -42,7 +42,9 @@ from canrig.firmware_py.decode import (
 )
 from canrig.firmware_py.encode import CommandFrames
 from canrig.firmware_py.errors import DriveFault, StartupRefused, WatchdogTimeout
+from canrig.firmware_py.hold import HoldPolicy
 from canrig.firmware_py.result import FrameSink, LoopResult, RowSink
+from canrig.firmware_py.slots import FeedbackSlots
 from canrig.firmware_py.startup import StartupSequence
 from canrig.firmware_py.stats import Histogram
 from canrig.firmware_py.supervisor import Phase, Supervisor
@@ -146,18 +148,17 @@ class ControlLoop(StartupSequence):
         if samples is not None:
             self.result.rows = samples
         self._names = {fid: mc.name for fid, mc in get_codec().by_id.items()}
-        self._feedback: dict[int, tuple[Value, ...]] = {}
-        #: Profiles without SYNC counter: feedback frames still owed to ticks that completed without
-        #: them (the drive sends one per SYNC, in order, so the next ones to arrive are stale).
-        self._owed: dict[int, int] = {}
-        self._counted = all(mc.signals.count("sync_counter") for mc in self.rx.feedback_codecs())
-        self._nodes = len(app.node_ids)
+        #: this tick's feedback (which frame counts for the tick: :mod:`canrig.firmware_py.slots`)
+        self.slots = FeedbackSlots(
+            app.node_ids, counted=all(mc.signals.count("sync_counter") for mc in self.rx.feedback_codecs())
+        )
+        self._feedback: dict[int, tuple[Value, ...]] = self.slots.feedback
+        self._offer = self.slots.offer
+        #: how long the last command is held without fresh feedback (:mod:`canrig.firmware_py.hold`)
+        self.hold = HoldPolicy(params.hold_ticks)
         self._booted: set[int] = set()
-        self._expect_counter = 0
         self._last_counter = 0
         self._tick: int | None = None
-        self._held = 0
-        self._consumed = False  # this tick's feedback went into the application already
         self._last_torques: list[float] = [0.0] * len(app.node_ids)
         self._next_heartbeat = 0  # the tick whose commands carry the next controller heartbeat
 
@@ -191,17 +192,9 @@ class ControlLoop(StartupSequence):
         kind, node, values, name, counter = rx
         res.frames_received[name] += 1
         if kind == "encoders" or kind == "joint_position":
-            if self._tick is None or (counter is not None and counter != self._expect_counter):
-                res.frames_rejected["stale"] += 1
-                return
-            if counter is None and self._owed.get(node):  # no counter: the frame a missed tick was owed
-                self._owed[node] -= 1
-                res.frames_rejected["stale"] += 1
-                return
-            if node in self._feedback or self._consumed:
-                res.frames_rejected["duplicate"] += 1
-                return
-            self._feedback[node] = values
+            rejected = self._offer(node, values, counter)
+            if rejected is not None:
+                res.frames_rejected[rejected] += 1
         elif kind == "status":
             self.supervisor.on_status(node, int(values[STATUS_STATUSWORD]), int(values[STATUS_ERROR_CODE]), self._tick)
         elif kind == "emcy":
@@ -249,21 +242,19 @@ class ControlLoop(StartupSequence):
     def _begin_tick(self, k: int) -> None:
         counter = k % SYNC_COUNTER_MAX + 1  # sync_counter(k), inline: once per tick
         self._tick = k
-        self._expect_counter = counter
-        self._feedback.clear()
-        self._consumed = False
+        self.slots.begin(k, counter)
         self._send(self.tx.sync(counter))
         self._last_counter = counter
 
     def _feedback_complete(self) -> bool:
-        return len(self._feedback) == self._nodes or bool(self.supervisor.faults)
+        return self.slots.complete() or bool(self.supervisor.faults)
 
     def _complete_tick(self, k: int, have_feedback: bool) -> bool:
         """Run the application on this tick's feedback and send the commands.
 
         Without valid feedback (missing, or rejected by the application as implausible) the last
         command is held, for at most ``params.hold_ticks`` consecutive ticks; one more and the
-        supervisor faults.
+        supervisor faults (:class:`~canrig.firmware_py.hold.HoldPolicy`).
 
         :returns: whether a fresh command was computed.
         :raises DriveFault: when a drive faulted or the hold limit is exceeded.
@@ -273,7 +264,7 @@ class ControlLoop(StartupSequence):
             raise DriveFault(sup.faults[-1].detail)
         counter = self._last_counter
         reason = "missing"
-        self._consumed = True
+        self.slots.consumed = True
         if have_feedback:
             t0 = self._perf()
             try:
@@ -283,7 +274,7 @@ class ControlLoop(StartupSequence):
                 reason = exc.reason
             else:
                 self.app_time.add(self._perf() - t0)
-                self._held = 0
+                self.hold.fresh()
                 self._last_torques = torques
                 self._send_commands(k, torques, counter)
                 res.rows.append(row)
@@ -291,20 +282,10 @@ class ControlLoop(StartupSequence):
                 return True
         if reason == "missing":
             res.missing_feedback += 1
-            if not self._counted:
-                for n in self.app.node_ids:
-                    if n not in self._feedback:
-                        self._owed[n] = self._owed.get(n, 0) + 1
-        self._held += 1
-        if self._held > self.params.hold_ticks:
-            what = "no feedback" if reason == "missing" else f"feedback rejected ({reason})"
-            sup.fault(
-                FaultReason.FEEDBACK_LOST,
-                k,
-                detail=f"{what} for {self._held} consecutive ticks "
-                f"(the last command is held for at most {self.params.hold_ticks})",
-                detection_ticks=self._held,
-            )
+            self.slots.missed()
+        hold = self.hold
+        if hold.hold():
+            sup.fault(FaultReason.FEEDBACK_LOST, k, detail=hold.lost_detail(reason), detection_ticks=hold.held)
             raise DriveFault(sup.faults[-1].detail)
         res.held_ticks += 1
         # held: out at once, without taking in what arrived after the deadline first, so that
@@ -355,7 +336,7 @@ class ControlLoop(StartupSequence):
                 *(self.tx.controlword(node, Controlword.shutdown, self._last_counter) for node in targets), drain=False
             )
             if targets:
-                self._tick = None
+                self._tick = self.slots.tick = None
                 self._pump(lambda: all(sup.drive_state[n] not in active for n in targets), "statusword after shut-down")
         except Exception as exc:  # noqa: BLE001 - a dead transport raises whatever it raises
             sup.faults.append(

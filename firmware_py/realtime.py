@@ -17,6 +17,14 @@ received), ``compute`` (last feedback frame in to last command frame out). They 
 fixed-width histograms (:class:`~canrig.firmware_py.stats.Histogram`: 0.1 us bins below 10 ms),
 so memory does not grow with the run and the percentiles are exact to the bin width.
 
+Who stalled: :class:`~canrig.firmware_py.hold.StallWatch` reads the loop's clock as each SYNC goes out;
+when the run faults (a SYNC-loss EMCY, ``feedback_lost``) just after a gap between SYNCs longer than a
+running controller leaves (:func:`~canrig.firmware_py.hold.stall_allowance_periods`), the fault reported first is
+``controller_stalled`` with how long; a ``feedback_lost`` of a controller that was on time names the
+round trips before it. The deadline misses are also counted per window of ticks
+(:data:`MISS_WINDOWS`: where in the run they fall), and :mod:`canrig.runtime.hoststats` says what the
+host did meanwhile (steal, run-queue waits).
+
 With ``hops`` (a :class:`~canrig.runtime.hops.HopLog`), each tick also marks :data:`CONTROLLER_HOPS`
 on the loop's clock: woken for the deadline, SYNC sent, feedback decoded, command sent
 (``canrig hops`` joins them with the bus hub's and the rig's marks).
@@ -25,24 +33,39 @@ on the loop's clock: woken for the deadline, SYNC sent, feedback decoded, comman
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import gc
+import itertools
 import os
 import time
 from collections.abc import Callable
 from typing import Any
 
 from canrig.firmware_py.errors import DriveFault
+from canrig.firmware_py.hold import StallWatch, stall_allowance_periods
 from canrig.firmware_py.loop import ControlLoop
 from canrig.firmware_py.scheduler import Overrun, RealtimeParams, Scheduler
 from canrig.firmware_py.stats import Histogram
 from canrig.runtime.faults import FaultReason
 from canrig.runtime.hops import HopLog
+from canrig.runtime.hoststats import HostSample, host_delta
 from canrig.runtime.rt import enter_sched_fifo
 
-__all__ = ["CONTROLLER_HOPS", "RealtimeLoop"]
+__all__ = ["CONTROLLER_HOPS", "MISS_WINDOWS", "RealtimeLoop", "miss_window"]
 
 #: The controller's hops per tick (``canrig hops``).
 CONTROLLER_HOPS = ("wake", "sync_sent", "fb_decoded", "cmd_sent")
+#: Where the tick windows of ``loop.misses_by_window`` start (the last one is open-ended): finer
+#: near the start of the run, where the drives start answering SYNCs.
+MISS_WINDOWS = (0, 10, 40, 100, 400, 1000, 4000, 10000, 40000, 100000)
+
+
+def miss_window(k: int) -> str:
+    """The ``misses_by_window`` key of tick *k*: ``"a-b"`` (ticks a to b, both included) or ``"a-"``."""
+    for lo, hi in itertools.pairwise(MISS_WINDOWS):
+        if k < hi:
+            return f"{lo}-{hi - 1}"
+    return f"{MISS_WINDOWS[-1]}-"
 
 
 class RealtimeLoop(ControlLoop):
@@ -79,6 +102,12 @@ class RealtimeLoop(ControlLoop):
         self.late_commands_sent = 0
         self.sched_fifo = False
         self.sched_fifo_error: str | None = None
+        #: gaps between SYNCs on the loop's clock, round trips (who stalled, when the run faults)
+        self.stalls = StallWatch(self.period_s, stall_allowance_periods(self.params.hold_ticks) * self.period_s)
+        #: deadline misses (skipped ticks, ticks without fresh feedback) per window of ticks
+        self.misses_by_window: dict[str, int] = {}
+        self._host_start: HostSample | None = None
+        self._host: dict[str, Any] | None = None
 
     def _prepare(self) -> None:
         """Before start-up: SCHED_FIFO (if asked), a full collection, then freeze and disable GC."""
@@ -89,10 +118,13 @@ class RealtimeLoop(ControlLoop):
         gc.collect()
         gc.freeze()
         gc.disable()
+        self._host_start = HostSample.read()
 
     def _release(self) -> None:
         """After the shut-down (so sorting the timings never delays the drives' last SYNC):
         the statistics, then GC and scheduling back to normal."""
+        if self._host_start is not None:
+            self._host = host_delta(self._host_start, HostSample.read())
         self.result.loop = self.statistics()
         gc.enable()
         gc.unfreeze()
@@ -104,9 +136,27 @@ class RealtimeLoop(ControlLoop):
         if self.sink is not None:
             self.sink.service(budget_s)
 
+    def _miss(self, k: int, n: int = 1) -> None:
+        key = miss_window(k)
+        self.misses_by_window[key] = self.misses_by_window.get(key, 0) + n
+
     def _run_ticks(self) -> None:
-        sched, clock, sup = self.scheduler, self.clock, self.supervisor
+        try:
+            self._ticks()
+        except DriveFault:
+            faults = self.supervisor.faults
+            first = faults[0] if faults else None
+            stall = self.stalls.judge(self.clock(), first)
+            if stall is not None:
+                faults.insert(0, stall)
+            elif first is not None and first.reason is FaultReason.FEEDBACK_LOST:
+                faults[0] = dataclasses.replace(first, detail=f"{first.detail}; {self.stalls.roundtrips_text()}")
+            raise
+
+    def _ticks(self) -> None:
+        sched, clock, sup, stalls = self.scheduler, self.clock, self.supervisor, self.stalls
         lateness, roundtrip, compute = self.lateness.add, self.roundtrip.add, self.compute.add
+        on_sync, on_fresh = stalls.on_sync, stalls.on_fresh
         mark = self.hops.mark if self.hops is not None else None
         try:
             sched.start(clock() + 2 * self.period_s)
@@ -114,6 +164,7 @@ class RealtimeLoop(ControlLoop):
             while k < self.ticks:
                 lateness(sched.wait(sched.deadline(k), self._housekeeping))
                 t_sync = clock()
+                on_sync(k, t_sync)
                 self._begin_tick(k)
                 if mark is not None:
                     mark(0, k, t_sync)
@@ -124,6 +175,7 @@ class RealtimeLoop(ControlLoop):
                 if self._complete_tick(k, ok):
                     t_out = clock()
                     roundtrip(t_in - t_sync)
+                    on_fresh(t_in - t_sync)
                     compute(t_out - t_in)
                     if mark is not None:
                         mark(2, k, t_in)
@@ -132,12 +184,18 @@ class RealtimeLoop(ControlLoop):
                         self.late_commands_sent += 1
                 else:
                     self.missed_feedback += 1
+                    self._miss(k)
                 self._report_progress(k)
+                before = sched.misses
                 try:
-                    k = sched.next_tick(k, clock())
+                    k_next = sched.next_tick(k, clock())
                 except Overrun as exc:
+                    self._miss(k + 1)
                     sup.fault(FaultReason.OVERRUN, k, detail=str(exc))
                     raise DriveFault(str(exc)) from None
+                if sched.misses != before:
+                    self._miss(k + 1, sched.misses - before)
+                k = k_next
         finally:
             self.result.deadline_misses = sched.misses + self.missed_feedback
 
@@ -155,4 +213,10 @@ class RealtimeLoop(ControlLoop):
             "spin_us": self.rt.spin_us,
             "sched_fifo": self.sched_fifo,
             **({"sched_fifo_error": self.sched_fifo_error} if self.sched_fifo_error else {}),
+            "misses_by_window": dict(self.misses_by_window),
+            "largest_sync_gap_us": round(1e6 * self.stalls.largest_gap_s, 1),
+            "largest_sync_gap_tick": self.stalls.largest_gap_tick,
+            "sync_gaps_over_allowance": self.stalls.stalls,
+            "sync_gap_allowance_us": round(1e6 * self.stalls.allowance_s, 1),
+            "host": self._host,
         }

@@ -48,6 +48,9 @@ class FaultReason(enum.StrEnum):
     BUS_ERROR = "bus_error"
     #: a deadline was missed under the ``fault`` overrun policy
     OVERRUN = "overrun"
+    #: real time: the controller's own loop did not run for longer than a running one allows (the host
+    #: stalled it); reported before the fault that followed (a SYNC-loss EMCY, ``feedback_lost``)
+    CONTROLLER_STALLED = "controller_stalled"
     #: a bug: an exception from a law, a planner, the application
     INTERNAL_ERROR = "internal_error"
     #: the drives' shut-down could not be confirmed (the bus was gone)

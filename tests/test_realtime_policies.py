@@ -123,7 +123,7 @@ class World:
         """Service the rig unless its answer to this tick's SYNC is, by the script, still on its way."""
         loop = self.loop
         k = loop._tick
-        if k is not None and not loop._consumed and k in self.latency:
+        if k is not None and not loop.slots.consumed and k in self.latency:
             if k not in self._sync_at:
                 self._sync_at[k] = self.sink.sent("SYNC")[-1].t
             due = self._sync_at[k] + self.latency[k]

@@ -232,6 +232,9 @@ def run_and_report(
     warning = compute_warning(outcome.metrics, resolved.run.mode, resolved.run.period_s)
     if warning:
         print(f"canrig: warning: {warning}", file=sys.stderr)
+    stalled = host_stall_line(outcome.metrics.get("loop"))
+    if stalled:
+        print(stalled, file=sys.stderr)
     if outcome.result.refused is not None:
         print(f"canrig: error: refused to start: {outcome.result.refused}", file=sys.stderr)
     elif outcome.result.faulted:
@@ -255,6 +258,26 @@ def compute_warning(metrics: dict[str, Any], mode: str, period_s: float) -> str 
     return (
         f"law {metrics.get('law')}: p99 compute time {p99:.1f} us per tick exceeds a quarter of the "
         f"{period_s * 1e6:g} us period; the loop may miss deadlines (metrics.json law_compute)"
+    )
+
+
+def host_stall_line(loop: dict[str, Any] | None) -> str | None:
+    """One line when the host stalled the controller longer than its watchdog allows (``loop`` of
+    ``metrics.json``: ``largest_sync_gap_us`` over ``sync_gap_allowance_us``), else ``None``."""
+    if not loop or not loop.get("sync_gaps_over_allowance"):
+        return None
+    host = loop.get("host") or {}
+    known = [
+        f"{name} {host[key]:g} ms"
+        for key, name in (("steal_ms", "steal"), ("runqueue_wait_ms", "run-queue wait"))
+        if host.get(key) is not None
+    ]
+    return (
+        f"canrig: the host stalled the controller: SYNCs {1e-3 * loop['largest_sync_gap_us']:.1f} ms apart at tick "
+        f"{loop.get('largest_sync_gap_tick')} ({loop['sync_gaps_over_allowance']} gaps over the "
+        f"{1e-3 * loop['sync_gap_allowance_us']:.1f} ms the watchdog allows)"
+        + (f"; during the run: {', '.join(known)}" if known else "")
+        + ": blame the machine, not the drive"
     )
 
 
