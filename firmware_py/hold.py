@@ -7,11 +7,11 @@
 SYNCs of a controller that runs, at most 2 periods pass (it waits for feedback until the latest
 start of the next tick, holds, and resumes at the deadline after); a longer gap means the
 controller's own process did not run (the host stalled it, or it was stopped). When a run faults
-and such a gap lies just before the
-fault, the fault that followed (the drives' SYNC-loss EMCY, ``feedback_lost``) is a consequence of
-the controller's stall: :meth:`StallWatch.judge` returns a ``controller_stalled`` fault that says
-how long, to be reported first. When the controller was on time, a ``feedback_lost`` names the
-round trips of the last fresh ticks (:meth:`StallWatch.roundtrips_text`).
+and such a gap lies just before the fault, the fault that followed (the drive's SYNC-loss EMCY,
+its statusword in FAULT, ``feedback_lost``) is a consequence of the controller's stall:
+:meth:`StallWatch.judge` returns a ``controller_stalled`` fault that says how long, to be reported
+first. When the controller was on time, a ``feedback_lost`` names the round trips of the last
+fresh ticks (:meth:`StallWatch.roundtrips_text`).
 """
 
 from __future__ import annotations
@@ -35,6 +35,11 @@ def stall_allowance_periods(hold_ticks: int) -> int:
     waits for its feedback until half a period past the next deadline, then the skip policy resumes
     at the deadline after: 2 periods between SYNCs with the controller on time)."""
     return max(hold_ticks + 1, 3)
+
+
+#: Faults a controller's own stall causes: the drive's SYNC-loss / heartbeat / command-timeout EMCY, its
+#: statusword in FAULT, feedback that the stopped controller could not take in time.
+CONSEQUENCES = (FaultReason.FEEDBACK_LOST, FaultReason.EMCY, FaultReason.DRIVE_FAULT)
 
 
 class HoldPolicy:
@@ -109,7 +114,7 @@ class StallWatch:
 
         :param now_s: when the fault was detected (the loop's clock).
         """
-        if first is None or first.reason not in (FaultReason.FEEDBACK_LOST, FaultReason.EMCY):
+        if first is None or first.reason not in CONSEQUENCES:
             return None
         gap, at = max(self._gaps, default=(0.0, None))
         if self.last_sync_s is not None and now_s - self.last_sync_s > gap:
@@ -117,9 +122,9 @@ class StallWatch:
         if gap <= self.allowance_s:
             return None
         if at is None:
-            where = f"after SYNC {self.last_sync_tick} it sent nothing for {1e3 * gap:.1f} ms"
+            where = f"after the SYNC of tick {self.last_sync_tick} it sent nothing for {1e3 * gap:.1f} ms"
         else:
-            where = f"SYNC {at} went out {1e3 * gap:.1f} ms after the one before"
+            where = f"the SYNC of tick {at} went out {1e3 * gap:.1f} ms after the one before"
         return Fault(
             FaultReason.CONTROLLER_STALLED,
             tick=first.tick,
