@@ -6,7 +6,8 @@ A machine whose kernel has no AF_CAN (containers, Firecracker guests, CI runners
 host's own root filesystem read-only inside the guest (9p, with writable tmpfs overlays on
 ``/etc /lib /home /opt /srv /usr /var /tmp`` that vanish with the VM), so the guest runs this
 checkout and its ``.venv`` unchanged. Inside, it creates ``vcan0`` and ``vcan1`` and runs
-``pytest -m socketcan tests/test_socketcan_*.py``. The only folder the guest can write on the host is the output folder
+``pytest -m socketcan --durations=0 tests/test_socketcan_*.py`` (each test's time under emulation at the end
+of its output). The only folder the guest can write on the host is the output folder
 (``--out``, passed to virtme-ng as ``--rwdir``): pytest's output (``pytest.txt``), a JUnit XML
 report (``junit.xml``) and the stage times (``stages.json``) land there. The exit status is
 pytest's (virtme-ng returns the guest command's status).
@@ -149,7 +150,7 @@ def guest_script(out: Path, pytest_args: list[str], command: str | None, timeout
     buses = " ".join(BUSES)
     if command is None:
         run = (
-            f"{py} -m pytest -m socketcan -p no:cacheprovider -o junit_family=xunit1 "
+            f"{py} -m pytest -m socketcan -p no:cacheprovider -o junit_family=xunit1 --durations=0 "
             f"--junitxml={shlex.quote(str(out / 'junit.xml'))} {TESTS} {shlex.join(pytest_args)}"
         )
     else:

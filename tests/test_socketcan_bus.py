@@ -1,4 +1,4 @@
-"""SocketCAN on vcan: the lockstep runs of every law, a standalone rig, and the python-can options
+"""SocketCAN on vcan: a lockstep run of each plant, a standalone rig, and the python-can options
 canrig relies on. All marked ``socketcan`` (they skip without vcan0; `make test-socketcan` runs them
 in a VM; docs/socketcan.md)."""
 
@@ -15,28 +15,22 @@ from helpers import sigint_default
 from vcan_support import canrig, slow_config, wait_for_frame
 
 from canrig.dbc import load_database
-from canrig.firmware_py.apps import APPS
-from canrig.firmware_py.laws.registry import laws_for
 from canrig.tools.bus.specs import BusSpec
 from canrig.tools.run import session
 from canrig.tools.run.config import resolve
 
 pytestmark = pytest.mark.socketcan
 
-LAWS = [(plant, law) for plant in sorted(APPS) for law in laws_for(plant)]
+#: One law per plant through the kernel: what vcan adds is the kernel's transport of each plant's frame
+#: ids (one drive, two drives); that every law's lockstep trace is the same on a process transport as
+#: on the virtual bus is tested outside the VM, on the remote bus
+#: (tests/test_topologies.py::test_every_laws_lockstep_digest_is_the_same_with_the_rig_a_process).
+VCAN_LAWS = [("arm2", "atan"), ("sea", "rise-fir")]
 DURATION_S = 0.1  # 100 ticks: start-up, enable, ticks, shut-down (an emulated machine is slow)
 HEARTBEAT_BOOTUP = (0x701, b"\x00")  # HEARTBEAT_1, NMT state boot-up
 
 
-def test_every_law_is_tested():
-    """The parametrisation below covers every law of every plant, the identification law included."""
-    assert sorted(LAWS) == sorted(
-        [("arm2", "atan"), ("arm2", "tanh"), ("arm2", "linear")]
-        + [("sea", law) for law in ("rise-fir", "rise-zvdd", "rise", "sgc", "ogc", "esc", "identify")]
-    )
-
-
-@pytest.mark.parametrize(("plant", "law"), LAWS, ids=[f"{p}-{w}" for p, w in LAWS])
+@pytest.mark.parametrize(("plant", "law"), VCAN_LAWS, ids=[f"{p}-{w}" for p, w in VCAN_LAWS])
 def test_lockstep_digest_on_vcan_equals_virtual(tmp_path, vcan, plant, law):
     """`canrig run --rig process --bus external -i socketcan -c vcan0`: the rig a process of its own,
     every frame through the kernel; the trace is the one of the in-process virtual bus."""

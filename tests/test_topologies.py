@@ -17,6 +17,8 @@ import pytest
 from helpers import LineReader, assert_drives_shut_down_last, at_a_rate_the_machine_keeps, sigint_default
 from hil import Bench
 
+from canrig.firmware_py.apps import APPS
+from canrig.firmware_py.laws.registry import laws_for
 from canrig.tools.run import session
 from canrig.tools.run.config import resolve
 from canrig.tools.trace.recorder import digest_frames
@@ -43,6 +45,32 @@ def test_lockstep_digest_equal_over_virtual_and_remote(tmp_path):
     assert remote.metrics["trace"]["reconciliation"]["ok"] and remote.metrics["late_commands"] == 0
     for child in remote.metrics["children"].values():
         assert not pid_alive(child["pid"])
+
+
+LAWS = [(plant, law) for plant in sorted(APPS) for law in laws_for(plant)]
+
+
+def test_every_law_is_tested():
+    """The parametrisation below covers every law of every plant, the identification law included."""
+    assert sorted(LAWS) == sorted(
+        [("arm2", "atan"), ("arm2", "tanh"), ("arm2", "linear")]
+        + [("sea", law) for law in ("rise-fir", "rise-zvdd", "rise", "sgc", "ogc", "esc", "identify")]
+    )
+
+
+@pytest.mark.parametrize(("plant", "law"), LAWS, ids=[f"{p}-{w}" for p, w in LAWS])
+def test_every_laws_lockstep_digest_is_the_same_with_the_rig_a_process(tmp_path, plant, law):
+    """Every law, 100 ticks with the rig a process of its own over the remote bus: the trace of the
+    in-process virtual bus, every frame reconciled. (Through the kernel, one law per plant:
+    tests/test_socketcan_bus.py, in `make test-socketcan`'s VM.)"""
+    overrides = {"plant": plant, "law": law, "duration_s": 0.1}
+    virtual = session.run(resolve(None, overrides), tmp_path / "virtual")
+    remote = session.run(resolve(None, {**overrides, "rig": "process", "bus": "remote"}), tmp_path / "remote")
+    assert virtual.exit_code == remote.exit_code == 0
+    m = remote.metrics
+    assert m["ticks"] == 100 and m["rig"]["syncs"] == m["ticks"]
+    assert m["trace_digest"] == virtual.metrics["trace_digest"]
+    assert m["trace"]["reconciliation"]["ok"], m["trace"]["reconciliation"]
 
 
 def test_two_drive_enable_sequence_does_not_depend_on_the_transport(tmp_path):

@@ -41,6 +41,7 @@ def test_guest_script_brings_up_both_buses_then_runs_the_marked_tests(tmp_path):
     assert "for b in vcan0 vcan1; do" in script and "type vcan" in script
     assert vm.READY in script and "CANRIG_VM=1" in script
     assert "-m socketcan" in script and "tests/test_socketcan_*.py" in script
+    assert "--durations=0" in script  # how long each test took under emulation, in pytest.txt
     assert f"--junitxml={tmp_path / 'junit.xml'}" in script and "'lockstep and sea'" in script
     assert "timeout -k 10 600 " in script and 'exit "${PIPESTATUS[0]}"' in script
 
