@@ -24,8 +24,15 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/canrig demo
 
+# The tests in two runs: those that do not depend on the wall clock in parallel (pytest-xdist,
+# TEST_WORKERS processes), then the wall-clock ones (marker `realtime`, tests/conftest.py) one at a
+# time on a machine otherwise left to them. Both always run; the target fails if either failed.
+TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(PY) -m pytest -q
+	@status=0; \
+	$(PY) -m pytest -q -m "not realtime" -n $(TEST_WORKERS) || status=$$?; \
+	$(PY) -m pytest -q -m realtime || status=$$?; \
+	exit $$status
 
 # the tests marked socketcan, in a VM with vcan0/vcan1 (installs QEMU, a kernel and virtme-ng if missing)
 test-socketcan: $(STAMP)

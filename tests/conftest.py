@@ -76,9 +76,59 @@ def socketcan_skip_reason(channel: str = "vcan0") -> str | None:
 SOCKETCAN_FILES = "test_socketcan_*.py"
 
 
+# -- wall-clock tests ------------------------------------------------------------------------------
+#: The tests that run on the wall clock (a real-time loop against time.perf_counter, or processes
+#: racing on a bus: tests/hil.py's bench): marked ``realtime`` here, by file (``None``: every test of
+#: the file) or by test function, so that `make test` runs them one at a time after the others, which
+#: run in parallel (pytest-xdist). Lockstep runs with processes wait on events, not on time: they
+#: stay with the parallel ones. A name here that matches no test is an error (a renamed test must not
+#: silently leave the serial run).
+REALTIME: dict[str, tuple[str, ...] | None] = {
+    "test_hardware_path.py": None,
+    "test_kill.py": None,
+    "test_replay_hil.py": None,
+    "test_replay_realtime.py": None,
+    "test_stall_blame.py": None,
+    "test_monitor.py": ("test_monitor_against_a_real_time_run_over_the_remote_bus",),
+    "test_packaging.py": ("test_realtime_run_with_rig_process_from_a_folder_with_its_own_packages",),
+    "test_profiles.py": ("test_both_profiles_in_real_time",),
+    "test_replay.py": ("test_a_short_real_time_run_replays_identical",),
+    "test_replay_bringup.py": (
+        "test_a_rig_none_start_up_with_its_bring_up_replays",
+        "test_the_cia402_profile_replays_and_decodes_in_its_own_layout",
+    ),
+    "test_replay_interrupt.py": (
+        "test_an_interrupt_at_every_kind_of_safe_point_replays_identical",
+        "test_an_interrupted_trace_diverges_at_the_right_frame_with_a_gain_change",
+        "test_a_real_sigint_to_a_real_time_run_replays_identical",
+    ),
+    "test_rig_replay.py": ("test_a_real_time_run_replays_identical_on_the_rig_side",),
+    "test_topologies.py": (
+        "test_realtime_cross_process_run_completes_and_reports",
+        "test_realtime_without_misses_matches_lockstep",
+        "test_sigint_to_a_real_time_run_leaves_no_child_and_a_readable_trace",
+    ),
+}
+
+
+def _mark_realtime(items) -> None:
+    modules = {}
+    for item in items:
+        names = REALTIME.get(item.path.name, ())
+        if names is None or getattr(item, "originalname", item.name) in names:
+            item.add_marker(pytest.mark.realtime)
+        if getattr(item, "module", None) is not None:
+            modules.setdefault(item.path.name, item.module)
+    unknown = sorted(f"{f}::{n}" for f, mod in modules.items() for n in (REALTIME.get(f) or ()) if not hasattr(mod, n))
+    if unknown:
+        raise pytest.UsageError(f"tests/conftest.py REALTIME names tests that do not exist: {', '.join(unknown)}")
+
+
 def pytest_collection_modifyitems(config, items):
     """Tests that use the ``vcan`` fixture are ``socketcan`` tests; ``socketcan`` tests skip (fail
-    in the VM) where vcan0 cannot be opened, and must live in :data:`SOCKETCAN_FILES`."""
+    in the VM) where vcan0 cannot be opened, and must live in :data:`SOCKETCAN_FILES`. The wall-clock
+    tests (:data:`REALTIME`) are marked ``realtime``."""
+    _mark_realtime(items)
     reason = None
     misplaced = []
     for item in items:

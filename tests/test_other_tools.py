@@ -37,24 +37,30 @@ def _traces(sea_run) -> list[Path]:
 
 
 def test_cantools_decodes_every_frame(sea_run):
+    """Every frame of every golden trace, decoded by ``cantools decode`` with the DBC. Decoding depends
+    on a frame's id and data alone, so each distinct (id, data) is decoded once, all traces in one
+    cantools process (87 000 lines, 56 000 distinct)."""
     db = load_database()
     line_re = re.compile(r"^\((\S+)\) \S+ ([0-9A-F]{3})#([0-9A-F]*) [TR] :: (\w+)\((.*)\)$")
+    lines: dict[str, str] = {}  # "ID#DATA" -> the first line that holds it
     for path in _traces(sea_run):
-        text = _candump_text(path)
-        res = subprocess.run(
-            [sys.executable, "-m", "cantools", "decode", "--single-line", str(DBC_PATH)],
-            input=text,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert res.returncode == 0, res.stderr
-        out = res.stdout.splitlines()
-        assert len(out) == len(text.splitlines()) > 0
-        for line in out:
-            m = line_re.match(line)
-            assert m is not None, f"{path}: not decoded: {line}"
-            assert m[4] == db.get_message_by_frame_id(int(m[2], 16)).name, line
+        for line in _candump_text(path).splitlines():
+            lines.setdefault(line.split()[2], line)
+    text = "\n".join(lines.values()) + "\n"
+    res = subprocess.run(
+        [sys.executable, "-m", "cantools", "decode", "--single-line", str(DBC_PATH)],
+        input=text,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr
+    out = res.stdout.splitlines()
+    assert len(out) == len(lines) > 0
+    for line in out:
+        m = line_re.match(line)
+        assert m is not None, f"not decoded: {line}"
+        assert m[4] == db.get_message_by_frame_id(int(m[2], 16)).name, line
 
 
 def test_cantools_plots_a_trace_headless(sea_run, tmp_path):
