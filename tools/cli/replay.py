@@ -133,7 +133,11 @@ def _suite(args: argparse.Namespace) -> int:
     codes = [x.exit_code for x in lines]
     identical = codes.count(0)
     print(f"{identical} of {len(lines)} traces identical", file=sys.stderr if args.json else sys.stdout)
-    return max(codes)
+    return max(codes, key=lambda c: _WORST.get(c, 0))
+
+
+#: How bad each exit status is, for the worst of a suite: ambiguous below diverged below unreadable.
+_WORST = {0: 0, 3: 1, 1: 2, 2: 3, 130: 4}
 
 
 def _main_rig(args: argparse.Namespace) -> int:

@@ -152,4 +152,5 @@ def assemble(
         interrupted=result.interrupted and not bus.interrupt_emulated,
         all_divergences=all_divergences,
         ticks_before_first=sum(1 for t in view.ticks if att.first_tick is not None and t.k < att.first_tick),
+        clock_spread_s=None if att.normalized is None else att.normalized.clock_spread_s,
     )

@@ -37,7 +37,7 @@ __all__ = ["ReplaySetupError", "find_config", "replay_trace"]
 PROGRESS_EVERY = 250
 #: Replays more, at most, to settle ticks whose held-or-fresh decision the time stamps of another
 #: node's trace could not (each one tries the other reading of one such tick).
-MAX_RETRIES = 8
+MAX_RETRIES = 32
 
 
 class ReplaySetupError(CanrigError, ValueError):
@@ -180,28 +180,42 @@ def _attempt(
     return Attempt(bus, loop, result, view, normalized, bool(aborted))
 
 
-def _search(first: Attempt, run_with: Any) -> tuple[Attempt, dict[int, bool], int]:
+def _search(first: Attempt, run_with: Any) -> tuple[Attempt, dict[int, bool], int, list[int]]:
     """Try the other reading of ambiguous ticks before the first divergence (latest first), while
-    that moves the divergence later or removes it. Returns the best attempt, its overrides and the
-    number of replays tried."""
+    that moves the divergence later or removes it. Returns the best attempt, its overrides, the
+    number of replays tried, and the ambiguous ticks before the best attempt's divergence whose other
+    reading was never tried (the budget of :data:`MAX_RETRIES` ran out: the trace cannot decide)."""
     best, tries = first, 0
     overrides: dict[int, bool] = {}
+    tried: set[tuple[int, ...]] = set()
+
+    def open_ticks() -> list[int]:
+        if best.first_tick is None or best.normalized is None:
+            return []
+        return [k for k in best.normalized.ambiguous if k <= best.first_tick and k not in overrides]
+
     while best.first_tick is not None and best.normalized is not None and tries < MAX_RETRIES:
         held = set(best.normalized.held)
-        cands = [k for k in best.normalized.ambiguous if k <= best.first_tick and k not in overrides]
         improved = False
-        for k in reversed(cands):
+        for k in reversed(open_ticks()):
             if tries >= MAX_RETRIES:
                 break
             tries += 1
             trial = {**overrides, k: k not in held}
+            tried.add(tuple(sorted(trial.items())))
             got = run_with(trial)
             if got.first_tick is None or got.first_tick > best.first_tick:
                 best, overrides, improved = got, trial, True
                 break
         if not improved:
             break
-    return best, overrides, tries
+    untried = [
+        k
+        for k in open_ticks()
+        if tuple(sorted({**overrides, k: k not in set(best.normalized.held if best.normalized else ())}.items()))
+        not in tried
+    ]
+    return best, overrides, tries, untried
 
 
 def replay_trace(
@@ -255,5 +269,9 @@ def replay_trace(
         )
 
     first = run_with({})
-    best, overrides, tries = _search(first, run_with) if not all_divergences else (first, {}, 0)
-    return assemble(trace, cfg, resolved, recorded, frames, best, overrides, tries, notes, all_divergences)
+    best, overrides, tries, untried = _search(first, run_with) if not all_divergences else (first, {}, 0, [])
+    report = assemble(trace, cfg, resolved, recorded, frames, best, overrides, tries, notes, all_divergences)
+    if untried and report.divergences:
+        report.ambiguous_at = untried[-1]
+        report.ambiguous_untried = untried
+    return report

@@ -48,6 +48,13 @@ class ReplayReport:
     ticks_before_first: int = 0
     #: The run's bus profile (the DBC its frames are decoded with).
     profile: str = "canrig"
+    #: AMBIGUOUS: the latest tick before the first divergence whose reading (feedback in time, or the
+    #: command held) the trace cannot decide and whose other reading was not tried; ``None`` otherwise.
+    ambiguous_at: int | None = None
+    #: Every such tick.
+    ambiguous_untried: list[int] = field(default_factory=list)
+    #: The trace's clock uncertainty (s): how far its stamps may stray from the controller's clock.
+    clock_spread_s: float | None = None
 
     @property
     def identical(self) -> bool:
@@ -55,11 +62,24 @@ class ReplayReport:
         return not self.divergences and not self.interrupted
 
     @property
-    def exit_code(self) -> int:
-        """0 identical, 1 diverged, 130 interrupted by Ctrl-C."""
+    def ambiguous(self) -> bool:
+        """The reading the replay took diverged, and the trace allows readings it could not try:
+        neither identical nor diverged."""
+        return bool(self.divergences) and self.ambiguous_at is not None and not self.interrupted
+
+    @property
+    def result(self) -> str:
+        """``identical``, ``diverged``, ``ambiguous`` or ``interrupted``."""
         if self.interrupted:
-            return 130
-        return 1 if self.divergences else 0
+            return "interrupted"
+        if self.ambiguous:
+            return "ambiguous"
+        return "diverged" if self.divergences else "identical"
+
+    @property
+    def exit_code(self) -> int:
+        """0 identical, 1 diverged, 3 ambiguous, 130 interrupted by Ctrl-C."""
+        return {"interrupted": 130, "ambiguous": 3, "diverged": 1}.get(self.result, 0)
 
     def time_of(self, tick: int | None) -> float | None:
         """Nominal time of *tick* (s)."""
@@ -132,6 +152,26 @@ def _divergence_lines(report: ReplayReport, d: Divergence) -> list[str]:
     return lines
 
 
+def _ambiguous_lines(report: ReplayReport) -> list[str]:
+    k = report.ambiguous_at
+    ticks = report.ambiguous_untried
+    spread = "" if report.clock_spread_s is None else f" (its clock strays up to {1e3 * report.clock_spread_s:.3f} ms)"
+    d = report.divergences[0]
+    return [
+        f"AMBIGUOUS at {_tick_text(report, k)}: the trace lacks when the tick's feedback reached the controller"
+        f"{spread}: whether it came before the latest start or the command was held cannot be read from it; "
+        f"{len(ticks)} such tick{'' if len(ticks) == 1 else 's'} before the divergence leave a reading untried "
+        f"({_ticks_list(ticks)})",
+        "the reading taken diverged at " + _divergence_lines(report, d)[0],
+        *_divergence_lines(report, d)[1:],
+    ]
+
+
+def _ticks_list(ticks: list[int]) -> str:
+    shown = ", ".join(str(k) for k in ticks[-8:])
+    return ("..., " if len(ticks) > 8 else "") + shown
+
+
 def format_report(report: ReplayReport) -> str:
     """The report as text (what ``canrig replay`` prints)."""
     out = [
@@ -147,6 +187,8 @@ def format_report(report: ReplayReport) -> str:
         out.append(f"INTERRUPTED (Ctrl-C) after {compared}")
     elif report.identical:
         out.append(f"IDENTICAL: {compared}")
+    elif report.ambiguous:
+        out.extend(_ambiguous_lines(report))
     elif not report.all_divergences:
         d = report.divergences[0]
         out.append("DIVERGED at " + _divergence_lines(report, d)[0])
@@ -236,7 +278,9 @@ def report_json(report: ReplayReport) -> dict[str, Any]:
         "plant": report.plant,
         "law": report.law,
         "rate_hz": report.rate_hz,
-        "result": "interrupted" if report.interrupted else ("identical" if report.identical else "diverged"),
+        "result": report.result,
+        "ambiguous_at": report.ambiguous_at,
+        "ambiguous_untried": report.ambiguous_untried,
         "exit_code": report.exit_code,
         "frames_in_trace": report.frames_in_trace,
         "ticks_in_trace": report.ticks_in_trace,
