@@ -266,6 +266,7 @@ def host_stall_line(loop: dict[str, Any] | None) -> str | None:
     ``metrics.json``: ``largest_sync_gap_us`` over ``sync_gap_allowance_us``), else ``None``."""
     if not loop or not loop.get("sync_gaps_over_allowance"):
         return None
+    n = loop["sync_gaps_over_allowance"]
     host = loop.get("host") or {}
     known = [
         f"{name} {host[key]:g} ms"
@@ -274,7 +275,7 @@ def host_stall_line(loop: dict[str, Any] | None) -> str | None:
     ]
     return (
         f"canrig: the host stalled the controller: SYNCs {1e-3 * loop['largest_sync_gap_us']:.1f} ms apart at tick "
-        f"{loop.get('largest_sync_gap_tick')} ({loop['sync_gaps_over_allowance']} gaps over the "
+        f"{loop.get('largest_sync_gap_tick')} ({n} gap{'' if n == 1 else 's'} over the "
         f"{1e-3 * loop['sync_gap_allowance_us']:.1f} ms the watchdog allows)"
         + (f"; during the run: {', '.join(known)}" if known else "")
         + ": blame the machine, not the drive"
