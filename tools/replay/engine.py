@@ -187,7 +187,7 @@ def _search(first: Attempt, run_with: Any) -> tuple[Attempt, dict[int, bool], in
     reading was never tried (the budget of :data:`MAX_RETRIES` ran out: the trace cannot decide)."""
     best, tries = first, 0
     overrides: dict[int, bool] = {}
-    tried: set[tuple[int, ...]] = set()
+    tried: set[frozenset[tuple[int, bool]]] = set()
 
     def open_ticks() -> list[int]:
         if best.first_tick is None or best.normalized is None:
@@ -202,19 +202,15 @@ def _search(first: Attempt, run_with: Any) -> tuple[Attempt, dict[int, bool], in
                 break
             tries += 1
             trial = {**overrides, k: k not in held}
-            tried.add(tuple(sorted(trial.items())))
+            tried.add(frozenset(trial.items()))
             got = run_with(trial)
             if got.first_tick is None or got.first_tick > best.first_tick:
                 best, overrides, improved = got, trial, True
                 break
         if not improved:
             break
-    untried = [
-        k
-        for k in open_ticks()
-        if tuple(sorted({**overrides, k: k not in set(best.normalized.held if best.normalized else ())}.items()))
-        not in tried
-    ]
+    held_now = set(best.normalized.held) if best.normalized is not None else set()
+    untried = [k for k in open_ticks() if frozenset({**overrides, k: k not in held_now}.items()) not in tried]
     return best, overrides, tries, untried
 
 
