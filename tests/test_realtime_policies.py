@@ -218,6 +218,31 @@ def test_skip_jumps_the_counter_by_the_periods_that_passed_and_never_bursts():
     assert m["loop"]["overrun_policy"] == "skip" and m["ticks"] == 18 and m["late_commands"] == 0
 
 
+def test_a_long_tick_shows_in_where_the_misses_fall_and_in_the_sync_gaps():
+    """Tick 5 computes for 43.5 ms (the controller itself stalls): SYNC 10 leaves 50 ms after SYNC 5,
+    over the 30 ms a running controller leaves (hold_ticks 2 + 1 periods); the four skipped ticks are
+    counted at tick 6's window, and without a fault nothing is relabelled."""
+    w = World(40, "skip", compute={5: 0.0435})
+    res = w.run()
+    assert res.faults == [] and res.deadline_misses == 4
+    loop = w.metrics()["loop"]
+    assert loop["misses_by_window"] == {"0-9": 4}
+    assert (loop["largest_sync_gap_tick"], loop["sync_gaps_over_allowance"]) == (10, 1)
+    assert abs(loop["largest_sync_gap_us"] - 50_000.0) < 20.0 and loop["sync_gap_allowance_us"] == 30_000.0
+    assert set(loop["host"]) == {"steal_ms", "runqueue_wait_ms", "cpu_ms", "cpu_pressure_ms"}
+
+
+def test_feedback_lost_of_an_on_time_controller_names_the_round_trips():
+    """No feedback from tick 10 on, the controller on time: feedback_lost, not controller_stalled,
+    with the round trips of the last fresh ticks (the rig answers in 0 s of fake time)."""
+    w = World(40, "skip", latency={k: 0.017 for k in range(10, 40)})
+    (fault,) = w.run().faults
+    assert fault.reason.value == "feedback_lost"
+    assert "the controller was on time; round trips of the last 5 fresh ticks: 0.00, 0.00, 0.00, 0.00, 0.00 ms" in (
+        fault.detail
+    )
+
+
 # -- delay: the time base shifts ----------------------------------------------------------------------
 def test_delay_runs_the_late_tick_at_once_and_shifts_every_later_deadline():
     """The same 23.5 ms tick under ``delay``: no tick is dropped; tick 6 starts as soon as tick 5 is
