@@ -30,7 +30,7 @@ demo: $(STAMP)
 TEST_WORKERS ?= 2
 test: $(STAMP)
 	@status=0; \
-	$(PY) -m pytest -q -m "not realtime" -n $(TEST_WORKERS) || status=$$?; \
+	$(PY) -m pytest -q -m "not realtime" -n $(TEST_WORKERS) --dist loadfile || status=$$?; \
 	$(PY) -m pytest -q -m realtime || status=$$?; \
 	exit $$status
 
