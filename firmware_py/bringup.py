@@ -16,7 +16,9 @@ lists every SDO step for one drive, in order (CiA 301/402, in PRE-OPERATIONAL):
 
 Every write is read back at once. :func:`execute` is the thin I/O: it runs a plan through an SDO
 client and raises :class:`BringupRefused` (exit status 2) with one line naming the node, the
-object (index:sub and name), the value and the abort code, or what differed. The plan is the same
+object (index:sub and name), the value and the abort code, or what differed; a request that got no
+answer was sent again first (``sdo_attempts`` in all, :mod:`canrig.firmware_py.sdo`) and the line
+names every attempt. The plan is the same
 on every run, so the bring-up frames are too (``canrig replay`` re-sends them;
 ``canrig drive configure --dry-run`` shows the plan against what a drive holds).
 """
@@ -68,8 +70,12 @@ class DriveParams:
     heartbeat_consumer_periods: int = 3
     #: SYNC-loss time the drives use in lockstep runs (ms, wall time; object 0x2F11).
     lockstep_sync_loss_ms: int = 2000
-    #: How long to wait for each SDO response (s).
+    #: How long to wait for each SDO response (s; in lockstep with the in-process rig a lost answer
+    #: is known at once, without waiting).
     sdo_timeout_s: float = 1.0
+    #: SDO requests sent in all before a transfer is given up (a lost request or answer is sent
+    #: again); also the attempts of NMT start and of each enable step.
+    sdo_attempts: int = 3
     #: Reads of 0x6061 while waiting for the mode to be confirmed.
     mode_confirm_reads: int = 10
 
@@ -88,6 +94,7 @@ class DriveParams:
             1 <= self.lockstep_sync_loss_ms <= 60000, "lockstep_sync_loss_ms", self.lockstep_sync_loss_ms, "1..60000"
         )
         require(self.sdo_timeout_s > 0, "sdo_timeout_s", self.sdo_timeout_s, "must be > 0")
+        require(1 <= self.sdo_attempts <= 10, "sdo_attempts", self.sdo_attempts, "1..10")
         require(self.mode_confirm_reads >= 1, "mode_confirm_reads", self.mode_confirm_reads, "must be >= 1")
 
     @property
@@ -240,6 +247,8 @@ def execute(client: Any, od: Any, node: int, steps: list[Step]) -> None:
                 ) from None
             except SdoCommunicationError as exc:
                 sent = f"{abort_text(aborts[-1])} sent" if aborts else "no abort sent"
-                raise BringupRefused(refusal(node, step.index, step.subindex, step.value, f"{exc} ({sent})")) from None
+                tried = getattr(client, "describe_attempts", lambda: "")()
+                why = f"{exc} ({tried}; {sent})" if tried else f"{exc} ({sent})"
+                raise BringupRefused(refusal(node, step.index, step.subindex, step.value, why)) from None
     finally:
         del client.abort  # the class's own again

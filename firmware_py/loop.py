@@ -18,6 +18,7 @@ is reported in :class:`LoopResult`.
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable
 
 import can
@@ -153,6 +154,8 @@ class ControlLoop(StartupSequence):
         self._counted = all(mc.signals.count("sync_counter") for mc in self.rx.feedback_codecs())
         self._nodes = len(app.node_ids)
         self._booted: set[int] = set()
+        #: Start-up steps sent again after a lost frame, by what was awaited (boot, NMT start, enable).
+        self.retries: Counter[str] = Counter()
         self._expect_counter = 0
         self._last_counter = 0
         self._tick: int | None = None

@@ -121,5 +121,6 @@ def test_an_sdo_nobody_answers(tmp_path, capsys, monkeypatch):
     assert code == 2
     assert err[-1] == (
         "canrig: error: refused to start: node 1: 0x6076:00 Motor rated torque = 10000: "
-        "No SDO response received (SDO abort 0x05040000 (Timeout of transfer communication detected) sent)"
+        "No SDO response received (attempt 1: no response, attempt 2: no response, attempt 3: no response; "
+        "SDO abort 0x05040000 (Timeout of transfer communication detected) sent)"
     )
