@@ -23,6 +23,7 @@ __all__ = [
     "DRIVE_NODE_IDS",
     "FEEDBACK_LAYOUTS",
     "NMT",
+    "PDO_DROPPED",
     "Controlword",
     "EmcyCode",
     "NmtState",
@@ -82,6 +83,15 @@ class EmcyCode(enum.IntEnum):
     heartbeat_error = 0x8130
     pdo_length_error = 0x8210
     rpdo_timeout = 0x8250
+    #: manufacturer-specific (0xFF00-0xFFFF): a received PDO failed canrig's CRC-8 (0x2F02)
+    pdo_crc_error = 0xFF01
+    #: manufacturer-specific: a received PDO's canrig SYNC counter (0x2F01) answers no SYNC of now
+    pdo_counter_error = 0xFF02
+
+
+#: EMCYs of a drive that dropped a received PDO and carries on (CiA 301 communication errors, not
+#: drive faults): counted by the master, never a reason to stop.
+PDO_DROPPED = frozenset({EmcyCode.pdo_length_error, EmcyCode.pdo_crc_error, EmcyCode.pdo_counter_error})
 
 
 #: Which value tables of the DBC spell which enum: (message-name pattern, signal, enum); ``{n}`` is

@@ -11,8 +11,10 @@ lists every SDO step for one drive, in order (CiA 301/402, in PRE-OPERATIONAL):
 4. write modes of operation 0x6060 = 10 (cyclic synchronous torque), wait for 0x6061 = 10;
 5. write the rated torque 0x6076 and the max torque 0x6072 (the joint's torque limit);
 6. map every PDO as the profile's DBC says (:func:`canrig.dbc.profiles.pdo_plan`): COB-ID with
-   bit 31 set, transmission type, mapping count 0, the entries, the count, the COB-ID re-enabled;
-   the PDOs the plant does not use are left disabled.
+   bit 31 set, transmission type, (for the torque RPDO) its deadline 0x140x:05, mapping count 0,
+   the entries, the count, the COB-ID re-enabled; the PDOs the plant does not use are left
+   disabled. The drive powers on with a stock mapping of standard objects, so every mapping is
+   written.
 
 Every write is read back at once. :func:`execute` is the thin I/O: it runs a plan through an SDO
 client and raises :class:`BringupRefused` (exit status 2) with one line naming the node, the
@@ -68,6 +70,11 @@ class DriveParams:
     #: periods. 0: not written, for a drive without 0x1016 (a Copley Accelnet supervises by node
     #: guarding instead).
     heartbeat_consumer_periods: int = 3
+    #: RPDO deadline of the torque command (CiA 301 deadline monitoring): written to the event timer
+    #: (sub 5) of the RPDO that maps the target torque, this many cycle periods in ms (at least 1 ms):
+    #: a drive that gets no torque command for that long while enabled faults (EMCY 0x8250). 0: not
+    #: written, for a drive without the event timer (a Copley Accelnet's records end at sub 2).
+    command_timeout_periods: int = 3
     #: SYNC-loss time the drives use in lockstep runs (ms, wall time; object 0x2F11).
     lockstep_sync_loss_ms: int = 2000
     #: How long to wait for each SDO response (s; in lockstep with the in-process rig a lost answer
@@ -94,6 +101,12 @@ class DriveParams:
             1 <= self.lockstep_sync_loss_ms <= 60000, "lockstep_sync_loss_ms", self.lockstep_sync_loss_ms, "1..60000"
         )
         require(self.sdo_timeout_s > 0, "sdo_timeout_s", self.sdo_timeout_s, "must be > 0")
+        require(
+            0 <= self.command_timeout_periods <= 1000,
+            "command_timeout_periods",
+            self.command_timeout_periods,
+            "0..1000 (0: no RPDO deadline)",
+        )
         require(1 <= self.sdo_attempts <= 10, "sdo_attempts", self.sdo_attempts, "1..10")
         require(self.mode_confirm_reads >= 1, "mode_confirm_reads", self.mode_confirm_reads, "must be >= 1")
 
@@ -181,6 +194,9 @@ def plan(
         if not pdo.enabled:
             continue
         steps.append(Step("write", pdo.com_index, 2, pdo.trans_type, what))
+        if pdo.kind == "rpdo" and d.command_timeout_periods and any(e[:2] == (0x6071, 0) for e in pdo.entries):
+            deadline = min(0xFFFF, max(1, round(d.command_timeout_periods * period_ms)))
+            steps.append(Step("write", pdo.com_index, 5, deadline, "controller.drive.command_timeout_periods"))
         steps.append(Step("write", pdo.map_index, 0, 0, what))
         for sub, entry in enumerate(pdo.map_values, 1):
             steps.append(Step("write", pdo.map_index, sub, entry, what))

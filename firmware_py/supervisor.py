@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import enum
 
-from canrig.dbc.canopen import Controlword, EmcyCode, PowerState, StatusBits, power_state
+from canrig.dbc.canopen import PDO_DROPPED, Controlword, EmcyCode, PowerState, StatusBits, power_state
 from canrig.runtime.faults import Fault, FaultReason
 
 __all__ = ["Phase", "Supervisor"]
@@ -59,6 +59,8 @@ class Supervisor:
         self.limit_active: dict[int, bool] = {n: False for n in node_ids}
         self.faults: list[Fault] = []
         self._fault_reset_sent: set[int] = set()
+        #: Per drive: EMCYs saying it dropped a PDO it received (wrong length, canrig CRC or counter).
+        self.pdo_dropped: dict[int, int] = {}
 
     # -- inputs -----------------------------------------------------------------------------
     def on_status(self, node: int, statusword: int, error_code: int, tick: int | None) -> None:
@@ -80,8 +82,12 @@ class Supervisor:
             )
 
     def on_emcy(self, node: int, error_code: int, detail: int, tick: int | None) -> None:
-        """An EMCY_n frame arrived (error code 0 means 'error reset', not a fault)."""
+        """An EMCY_n frame arrived (error code 0 means 'error reset', not a fault; a PDO the drive
+        dropped (:data:`~canrig.dbc.canopen.PDO_DROPPED`) is counted, the drive carries on)."""
         if error_code == 0:
+            return
+        if error_code in PDO_DROPPED:
+            self.pdo_dropped[node] = self.pdo_dropped.get(node, 0) + 1
             return
         self.fault(FaultReason.EMCY, tick, node=node, detail=f"error {_emcy_name(error_code)} (detail {detail})")
 

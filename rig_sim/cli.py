@@ -109,7 +109,9 @@ def run_from_namespace(args: argparse.Namespace, prog: str) -> int:
     try:
         rig.start()
         quiet_gc()
-        rig.service.serve(stop, hops=hops)
+        # a rig canrig starts for a lockstep run (its configuration says so) beats with the SYNC, so the
+        # run's trace does not depend on the wall clock; any other beats on the wall clock from power-on
+        rig.service.serve(stop, hops=hops, wall_clock=run.get("mode") != "lockstep")
     except BusLost as exc:
         print(f"{prog}: error: {exc}; drives faulted (zero torque)", file=sys.stderr)
         status = 1

@@ -33,8 +33,10 @@ class RigParams:
     #: its ``max_step_s`` (sea 0.1 ms: its smoothed Coulomb term needs h <= 0.16 ms, 10 sub-steps
     #: at 1 kHz; arm2 0.5 ms, 2 at 1 kHz). The effective configuration holds the number used.
     substeps: int = 0
-    #: STATUS_n goes out every this many SYNCs (and whenever the statusword changes).
-    #: Default: the DBC's ``CanrigEverySyncs`` of STATUS_n (10).
+    #: STATUS_n goes out every this many SYNCs (and whenever the statusword changes) when the rig is
+    #: given canrig's mapping without a master (:func:`~canrig.rig_sim.objects.store_pdos`); a master
+    #: writes its own (canrig's bring-up: the DBC's). Default: the DBC's ``CanrigEverySyncs`` of
+    #: STATUS_n (10).
     status_every: int = dataclasses.field(default_factory=lambda: every_syncs("STATUS_1"))
     #: HEARTBEAT_n goes out every this many SYNCs. Default: the DBC's, of HEARTBEAT_n (100).
     heartbeat_every: int = dataclasses.field(default_factory=lambda: every_syncs("HEARTBEAT_1"))
@@ -43,8 +45,6 @@ class RigParams:
     #: Relative parameter mismatch: every physical parameter is scaled by 1 + spread * U(-1, 1)
     #: drawn from the seeded RNG at start-up. 0: the nominal plant.
     param_spread: float = 0.0
-    #: Command timeout: SYNCs without a valid torque command (while enabled) before the drive faults.
-    command_timeout_syncs: int = 3
     #: Heartbeat consumer: SYNCs without the controller's heartbeat before the drive faults (0: off).
     heartbeat_timeout_syncs: int = 300
     #: SYNC loss in real time: wall time without a SYNC, in cycle periods (0x1006), before the drive
@@ -62,7 +62,6 @@ class RigParams:
         require(self.status_every <= 240, "status_every", self.status_every, "must be <= 240 (a transmission type)")
         require(self.encoder_noise_counts >= 0, "encoder_noise_counts", self.encoder_noise_counts, "must be >= 0")
         require(0 <= self.param_spread < 1, "param_spread", self.param_spread, "must be in [0, 1)")
-        require(self.command_timeout_syncs >= 1, "command_timeout_syncs", self.command_timeout_syncs, "must be >= 1")
         require(
             self.heartbeat_timeout_syncs >= 0,
             "heartbeat_timeout_syncs",

@@ -84,6 +84,8 @@ class RigFrames:
         self._guard: ReceiveGuard[tuple[str, int]] = ReceiveGuard(rx)
         self._names = {fid: mc.name for fid, mc in codec.by_id.items()}
         self._entries: dict[int, object] = {}
+        #: The drive node each received PDO's identifier belongs to (from the mapping records).
+        self.rpdo_nodes: dict[int, int] = {}
         # the builders pass values in these orders; the node reads received values at the positions below
         for n in node_ids:
             self._enc[n].require_signals("motor_position", "load_position", "sync_counter")
@@ -133,9 +135,11 @@ class RigFrames:
         longer (called whenever the mappings may have changed)."""
         table = dict(self._base_rx)
         self._entries = {}
+        self.rpdo_nodes = {}
         for mc, node, entry in rpdos:
             table[mc.frame_id] = (mc, ("rpdo", node))
             self._entries[mc.frame_id] = entry
+            self.rpdo_nodes[mc.frame_id] = node
         self._guard = ReceiveGuard(table)
 
     # -- parser -----------------------------------------------------------------------------

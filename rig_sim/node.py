@@ -40,9 +40,11 @@ from canrig.rig_sim.config import RigSetup
 from canrig.rig_sim.drive import Drive
 from canrig.rig_sim.faults import FAULT_CODES, DriveFaults
 from canrig.rig_sim.frames import NMT_COMMAND, NMT_NODE_ID, SYNC_COUNTER, RigFrames
+from canrig.rig_sim.heartbeat import HeartbeatTimer
 from canrig.rig_sim.objects import BusTiming, power_on, read_timing
 from canrig.rig_sim.od import COUNTER_OBJECT, RIG_WIDE, DriveDictionary
 from canrig.rig_sim.pdo import CONTROLWORD, TARGET_TORQUE, Layout, read_layouts
+from canrig.rig_sim.pdoerrors import PdoErrors
 from canrig.rig_sim.pdosource import TxPdo, live_objects, tx_pdo
 from canrig.rig_sim.power import POWER_OBJECTS
 from canrig.rig_sim.state import RigState
@@ -55,6 +57,8 @@ __all__ = ["FAULT_CODES", "RigNode"]  # FAULT_CODES: from canrig.rig_sim.faults
 
 #: Objects the rig's timing and limits derive from (re-read when written).
 _TIMING = frozenset({0x1006, 0x1016, 0x1017, 0x2F10, 0x2F11, 0x6072, 0x6076, 0x605A, 0x605E, 0x6087}) | POWER_OBJECTS
+#: PDO communication and mapping records: re-read when written in OPERATIONAL (CiA 301 re-mapping).
+_PDO_RECORDS = range(0x1400, 0x1C00)
 
 
 class RigNode(DriveFaults):
@@ -81,9 +85,14 @@ class RigNode(DriveFaults):
         self.error_history = state.error_history
         self.error_register = state.error_register
         self.nm_per_permille = state.nm_per_permille
-        self.watchdogs = {
-            n: DriveWatchdog(setup.rig.command_timeout_syncs, setup.rig.heartbeat_timeout_syncs) for n in self.drives
-        }
+        # the command timeout is the torque RPDO's deadline, 0x140x:05 (off at power-on)
+        self.watchdogs = {n: DriveWatchdog(0, setup.rig.heartbeat_timeout_syncs) for n in self.drives}
+        #: Received PDOs dropped (length, canrig CRC, canrig counter): object 0x2F30, EMCY per burst.
+        self.pdo_errors = PdoErrors(tuple(self.drives))
+        #: The heartbeat producer's timers on the injected clock (:meth:`on_clock`).
+        self.heartbeats = HeartbeatTimer(tuple(self.drives))
+        self._wall_clock = False
+        self._torque_rpdo: dict[int, int] = {}
         #: Every fault: ``time_s`` (rig time), ``node``, ``code``, ``reason``, ``periods_to_zero_torque``.
         self.faults: list[Fault] = []
         self.nmt_state = NmtState.pre_operational
@@ -105,7 +114,8 @@ class RigNode(DriveFaults):
             self.od[n] = DriveDictionary(n, self._is_operational, self._written_by(n), locked_period_us)
         for n, od in self.od.items():
             od.live.update(live_objects(state, n))
-            power_on(od, setup, plant.feedback_role, peak_torque_nm=self._plant_peak_nm(n))
+            od.live.update({(0x2F30, s): (lambda n=n, s=s: self.pdo_errors.value(n, s)) for s in range(4)})
+            power_on(od, setup, peak_torque_nm=self._plant_peak_nm(n))
         self._configure()
 
     # -- the world, by the names the node has always had ---------------------------------------
@@ -160,8 +170,11 @@ class RigNode(DriveFaults):
     def _configure_timing(self) -> None:
         self.timing: BusTiming = read_timing(self.od, self.setup.rig.sync_timeout_periods)
         self.world.set_period(self.timing.period_s)
+        #: Heartbeats produced with the SYNC (simulated time); empty when the wall clock drives them.
+        self._sync_beats = {} if self.wall_heartbeat else self.timing.heartbeat_syncs
         for n, wd in self.watchdogs.items():
             wd.heartbeat_timeout = self.timing.consumer_syncs(n) if self.timing.lockstep else 0
+        self._set_deadlines()
         self.nm_per_permille.update({n: int(od.get(0x6076)) / 1e6 for n, od in self.od.items()})
         for n, drive in self.drives.items():
             peak = self.plant.peak_torque_nm[self.plant.node_ids.index(n)]
@@ -176,15 +189,27 @@ class RigNode(DriveFaults):
         self._status_tx: list[TxPdo] = []
         self._feedback_tx: list[TxPdo] = []
         rpdos = []
+        self._torque_rpdo.clear()
         for n, od in self.od.items():
             for layout in read_layouts(od):
                 if layout.kind == "rpdo":
                     rpdos.append((layout.codec, n, self._rpdo_entry(layout)))
+                    if TARGET_TORQUE in layout.keys:
+                        self._torque_rpdo.setdefault(n, layout.number)
                 elif layout.carries_statusword:
                     self._status_tx.append(tx_pdo(self.state, layout))
                 else:
                     self._feedback_tx.append(tx_pdo(self.state, layout))
         self.frames.set_rpdos(rpdos)
+        self._set_deadlines()
+
+    def _set_deadlines(self) -> None:
+        """The command timeout: the event timer (deadline, ms) of the RPDO that carries the torque."""
+        period_us = self.timing.period_us
+        for n, wd in self.watchdogs.items():
+            k = self._torque_rpdo.get(n)
+            ms = int(self.od[n].get(0x1400 + k - 1, 5)) if k else 0
+            wd.command_timeout = max(1, round(ms * 1000 / period_us)) if ms else 0
 
     def _rpdo_entry(self, layout: Layout) -> tuple[int | None, int | None, int | None]:
         return layout.position(TARGET_TORQUE), layout.position(CONTROLWORD), layout.position(COUNTER_OBJECT)
@@ -197,10 +222,16 @@ class RigNode(DriveFaults):
                         od.set(index, subindex, value)
             if index == 0x6040:
                 self._sdo_out.extend(self._on_controlword(node, value))
+            elif index == 0x6071:  # CiA 402: the target torque, by SDO as by PDO, acts at the next SYNC
+                self._pending[node] = value * self.nm_per_permille[node]
             elif index == 0x1003 and subindex == 0:
                 self.error_history[node].clear()
             if index in _TIMING:
                 self._configure_timing()
+            if index == 0x1017:
+                self.heartbeats.restart(node)
+            if index in _PDO_RECORDS and self.nmt_state is NmtState.operational:
+                self._configure_pdos()  # re-mapped in OPERATIONAL: the PDOs as they stand now
 
         return on_write
 
@@ -214,10 +245,30 @@ class RigNode(DriveFaults):
         """Rig time (s): SYNC periods elapsed times the period."""
         return self.world.t
 
+    # -- the heartbeat clock ----------------------------------------------------------------
+    @property
+    def wall_heartbeat(self) -> bool:
+        """The heartbeat runs on the clock :meth:`on_clock` injects (the I/O layer serves a real-time
+        bus and the master did not say it runs in lockstep), not with the SYNC."""
+        return self._wall_clock and not self.timing.lockstep
+
+    def use_wall_clock(self, on: bool = True) -> None:
+        """The I/O layer serves a real-time bus: heartbeats follow :meth:`on_clock` (unless 0x2F10 = 1)."""
+        self._wall_clock = on
+        self.heartbeats.restart()
+        self._configure_timing()
+
+    def on_clock(self, now_s: float) -> list[can.Message]:
+        """The injected clock reads *now_s* (s): the heartbeats due (every NMT state; none in lockstep)."""
+        if not self.wall_heartbeat:
+            return []
+        return [self.frames.heartbeat(n, self.nmt_state) for n in self.heartbeats.due(now_s, self.timing.heartbeat_ms)]
+
     # -- entry points -----------------------------------------------------------------------
     def boot(self) -> list[can.Message]:
         """Boot-up heartbeats (NMT state 0); the nodes then sit in pre-operational."""
         self.nmt_state = NmtState.pre_operational
+        self.heartbeats.restart()
         return [self.frames.heartbeat(n, NmtState.boot_up) for n in self.drives]
 
     def handle(self, msg: can.Message) -> list[can.Message]:
@@ -230,7 +281,8 @@ class RigNode(DriveFaults):
             rx = self.frames.parse(msg)
         except FrameError as exc:
             self.rejected[exc.reason] += 1
-            return []
+            node = self.frames.rpdo_nodes.get(msg.arbitration_id)
+            return [] if node is None else self._pdo_dropped(node, exc.reason)
         if rx is None:
             if msg.is_remote_frame and msg.arbitration_id - 0x700 in self.drives:
                 self.rx[f"NODE_GUARDING_{msg.arbitration_id - 0x700}"] += 1
@@ -299,13 +351,28 @@ class RigNode(DriveFaults):
         out: list[can.Message] = []
         if cw_at is not None:
             out = self._on_controlword(node, int(values[cw_at]))
+        self.pdo_errors.passed(node, "dlc")
+        self.pdo_errors.passed(node, "crc")
         if torque_at is not None:
             if counter_at is not None and int(values[counter_at]) != self.state.last_counter:
                 # answers an older SYNC: it arrived after the next SYNC went out
                 self.late_commands += 1
-            else:
-                self._pending[node] = values[torque_at] * self.nm_per_permille[node]
+                return out + self._pdo_dropped(node, "counter")
+            self.pdo_errors.passed(node, "counter")
+            self._pending[node] = values[torque_at] * self.nm_per_permille[node]
         return out
+
+    def _pdo_dropped(self, node: int, reason: str) -> list[can.Message]:
+        """A received PDO of *node* failed check *reason*: counted; EMCY once per burst."""
+        if reason not in ("dlc", "crc", "counter"):
+            return []
+        code = self.pdo_errors.dropped(node, reason)
+        if code is None or self.nmt_state is NmtState.stopped:
+            return []
+        self.error_history[node].insert(0, int(code))
+        del self.error_history[node][4:]
+        count = self.pdo_errors.counts[node][reason]
+        return [self.frames.emcy(node, int(code), self.error_register[node] | 0x11, self.last_counter, count)]
 
     def _tick_frames(self, counter: int) -> list[can.Message]:
         emcy = self._emcy
@@ -321,8 +388,8 @@ class RigNode(DriveFaults):
             if (pdo.every and k % pdo.every == 0) or word != reported[n]:
                 out.append(pdo.frame(None, counter))
                 reported[n] = word
-        beats = self.timing.heartbeat_syncs
-        out.extend(self.frames.heartbeat(n, self.nmt_state) for n in self.drives if beats[n] and k % beats[n] == 0)
+        beats = self._sync_beats
+        out.extend(self.frames.heartbeat(n, self.nmt_state) for n, every in beats.items() if every and k % every == 0)
         out.extend(self._feedback(counter, k))
         return out
 
@@ -370,7 +437,7 @@ class RigNode(DriveFaults):
             for n in self.drives:
                 self.drives[n] = Drive(n, self.drives[n].peak_torque_nm)
                 communication = command == NMT.reset_communication
-                power_on(self.od[n], self.setup, self.plant.feedback_role, communication, self._plant_peak_nm(n))
+                power_on(self.od[n], self.setup, communication, self._plant_peak_nm(n))
                 self.error_register[n] = 0
             self.nmt_state = NmtState.pre_operational
             self._configure()
@@ -396,5 +463,6 @@ class RigNode(DriveFaults):
             "saturations": {str(n): d.saturations for n, d in self.drives.items()},
             "foldback_syncs": {str(n): d.foldback_syncs for n, d in self.drives.items()},
             "i2t_peak": {str(n): round(d.stage.i2t_peak, 4) for n, d in self.drives.items()},
+            "pdo_errors": {str(n): dict(c) for n, c in self.pdo_errors.counts.items()},
             "faults": [f.to_json() for f in self.faults],
         }

@@ -10,10 +10,13 @@ stays deterministic (the in-process rig is serviced in the controller's thread).
 What canopen's LocalNode does not do, this module adds as write and read callbacks (CiA 301 abort
 codes, :class:`~canrig.dbc.drive_od.ABORT`): the EDS LowLimit/HighLimit checks, PDO mapping rules
 (an entry must be a mappable object of its own length; a PDO's mapping is changed only while the
-PDO is disabled and its count is 0; at most 64 bits; the CRC object last, ending a byte), no
-change of the communication setup in OPERATIONAL ("cannot be stored in the present device state"),
-and objects whose value is the drive's live state (statusword, positions, torque) read through
-:attr:`DriveDictionary.live`.
+PDO is disabled and its count is 0; at most 64 bits; the CRC object last, ending a byte; a valid
+PDO's identifier cannot change: "cannot be stored in the present device state"), and objects whose
+value is the drive's live state (statusword, positions, torque) read through
+:attr:`DriveDictionary.live`. As CiA 301 has it, those are the only limits in any NMT state: in
+OPERATIONAL a master may set and clear a PDO's valid bit, re-map an invalid PDO (invalidate, count
+0, entries, count, validate) and write 0x1005, 0x1006 and 0x1017 (the node takes the new period
+from the next SYNC).
 """
 
 from __future__ import annotations
@@ -34,7 +37,6 @@ CRC_OBJECT = (0x2F02, 0)
 #: object is stored in every node's dictionary.
 RIG_WIDE = frozenset({0x1006, 0x2F10, 0x2F11})
 
-_PDO_COM = range(0x1400, 0x1A00)  # communication and mapping records of RPDOs and TPDOs
 _COB_INVALID = 0x80000000
 
 
@@ -146,8 +148,6 @@ class DriveDictionary:
                 raise _abort(ABORT.TOO_LOW)
             if od.max is not None and value > od.max:
                 raise _abort(ABORT.TOO_HIGH)
-        if (index in _PDO_COM or index in (0x1005, 0x1006)) and self._operational():
-            raise _abort(ABORT.DEVICE_STATE)
         if index == 0x1006 and self.locked_period_us is not None and value != self.locked_period_us:
             raise _abort(ABORT.RANGE)
         if index == 0x6060 and value not in (0, 10):

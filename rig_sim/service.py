@@ -57,6 +57,13 @@ class RigService:
             fid = msg.arbitration_id
             tx[names.get(fid) or hex(fid)] += 1
 
+    def _send_beats(self, frames: list[can.Message]) -> None:
+        try:
+            self._send_all(frames)
+        except Exception as exc:
+            self.node.bus_lost(f"{type(exc).__name__}: {exc}")
+            raise BusLost(f"bus connection lost: {type(exc).__name__}: {exc}") from exc
+
     def start(self) -> None:
         """Announce the nodes (boot-up heartbeats)."""
         self._send_all(self.node.boot())
@@ -82,6 +89,7 @@ class RigService:
         should_stop: Callable[[], bool] | threading.Event,
         poll_s: float | None = None,
         hops: HopLog | None = None,
+        wall_clock: bool = True,
     ) -> None:
         """Block on the bus and handle frames until *should_stop* says so.
 
@@ -93,6 +101,10 @@ class RigService:
         bus faults every enabled drive and raises :class:`BusLost`.
 
         :param poll_s: longest block on the bus (s); default 50 ms (less when a watchdog is due).
+        :param wall_clock: the drives' heartbeat producer runs on the wall clock (CiA 301, 0x1017,
+            from power-on, in every NMT state) unless the master said it runs in lockstep (0x2F10 = 1);
+            ``False``: with the SYNC, in simulated time (a rig serving a lockstep run, whose trace
+            must not depend on the wall clock).
         :param hops: mark, per tick, when its SYNC arrived, the physics was done, its frames were
             built and sent (:data:`RIG_HOPS`; ``canrig hops``). The I/O layer reads the clock; the
             node does not.
@@ -118,11 +130,19 @@ class RigService:
         last_beat: float | None = None  # the heartbeat consumer is armed by the first heartbeat
         sync_id = get_codec()["SYNC"].frame_id
         beat_id = get_codec()["HEARTBEAT_CONTROLLER"].frame_id
+        node.use_wall_clock(wall_clock)
         while not stop():
             timeout = node.sync_timeout_s if self.sync_timeout_s is None else self.sync_timeout_s
             wait = poll
             if armed:
                 wait = max(0.0, min(poll, last_sync + timeout - clock()))
+            if node.wall_heartbeat:
+                beats = node.on_clock(clock())
+                if beats:
+                    self._send_beats(beats)
+                due = node.heartbeats.next_due()
+                if due is not None:
+                    wait = max(0.0, min(wait, due - clock()))
             try:
                 msg = recv(wait)
             except Exception as exc:

@@ -3,8 +3,10 @@ latched until an explicit fault reset).
 
 Per drive, counted in SYNC periods so lockstep runs stay deterministic:
 
-- **command timeout**: no valid torque command for ``command_timeout_syncs`` consecutive SYNCs
-  while operation enabled -> fault (EMCY 0x8250 RPDO timeout);
+- **command timeout** (CiA 301 RPDO deadline monitoring): no valid torque command for
+  ``command_timeout_syncs`` consecutive SYNCs while operation enabled -> fault (EMCY 0x8250 RPDO
+  timeout); the node sets it from the event timer (sub 5) of the RPDO that maps the target torque,
+  0 (off) at power-on;
 - **heartbeat consumer**: no controller heartbeat for ``heartbeat_timeout_syncs`` SYNCs while
   operation enabled -> fault (EMCY 0x8130 heartbeat error); 0 disables it.
 
@@ -22,7 +24,7 @@ __all__ = ["DriveWatchdog"]
 class DriveWatchdog:
     """Command and heartbeat supervision of one drive.
 
-    :param command_timeout_syncs: SYNCs without a valid command that fault the drive (>= 1).
+    :param command_timeout_syncs: SYNCs without a valid command that fault the drive (0: off).
     :param heartbeat_timeout_syncs: SYNCs without a controller heartbeat that fault it (0: off).
     """
 
@@ -57,7 +59,7 @@ class DriveWatchdog:
         else:
             self.since_command += elapsed
         self.since_heartbeat += elapsed
-        if self.since_command >= self.command_timeout:
+        if self.command_timeout and self.since_command >= self.command_timeout:
             return FaultReason.COMMAND_TIMEOUT
         if self.heartbeat_timeout and self.since_heartbeat > self.heartbeat_timeout:
             return FaultReason.HEARTBEAT_LOST

@@ -137,3 +137,15 @@ def assert_drives_shut_down_last(frames, node_ids=(1,)) -> None:
         sw = int(codec.by_id[status_id].decode(frames[last_status].data)[0])
         assert power_state(sw) is not PowerState.OPERATION_ENABLED, f"node {node}: statusword 0x{sw:04X}"
     assert ids[-1] == 0x280 + node_ids[-1], [hex(i) for i in ids[-4:]]
+
+
+def canrig_node(*args, **kwargs):
+    """A :class:`~canrig.rig_sim.node.RigNode` mapped as canrig's bring-up maps it (profile ``canrig``,
+    the torque RPDO's 3-period deadline), for tests that drive a node frame by frame without a
+    master: the drive itself powers on with the stock CiA 402 mapping."""
+    from canrig.rig_sim.node import RigNode
+    from canrig.rig_sim.objects import store_profile
+
+    node = RigNode(*args, **kwargs)
+    store_profile(node)
+    return node

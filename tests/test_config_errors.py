@@ -44,7 +44,12 @@ CASES = [
         "controller.atan.kxi = [3.0, 0.9]: every value must be >= 1",
     ),
     ("fault spec", '[run]\nfaults = ["drop=1.5"]\n', 2, "probability 1.5 must be in [0, 1]"),
-    ("watchdog", "[rig]\ncommand_timeout_syncs = 0\n", 2, "rig.command_timeout_syncs = 0: must be >= 1"),
+    (
+        "watchdog",
+        "[controller.drive]\ncommand_timeout_periods = -1\n",
+        2,
+        "controller.drive.command_timeout_periods = -1: 0..1000 (0: no RPDO deadline)",
+    ),
     ("hold", "[controller]\nhold_ticks = -1\n", 2, "controller.hold_ticks = -1: must be >= 0"),
     (
         "lockstep SYNC loss past its object",

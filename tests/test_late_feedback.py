@@ -13,11 +13,11 @@ import uuid
 
 import can
 import pytest
+from helpers import canrig_node
 
 from canrig.firmware_py.config import build_app, controller_setup_from_doc
 from canrig.firmware_py.loop import LockstepLoop
 from canrig.rig_sim.config import rig_setup_from_doc
-from canrig.rig_sim.node import RigNode
 
 LATE_TICK = 50
 
@@ -28,7 +28,7 @@ def _run(profile: str) -> tuple[list[tuple[float, ...]], dict[str, int], int]:
     try:
         setup = controller_setup_from_doc({"run": {"rate_hz": 1000.0, "profile": profile}})
         app = build_app(setup)
-        node = RigNode(rig_setup_from_doc({}))
+        node = canrig_node(rig_setup_from_doc({}))
         for msg in node.boot():
             rig_bus.send(msg)
         state = {"syncs": 0, "held": None}

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from helpers import canrig_node
 
 from canrig.firmware_py.apps.arm2 import Arm2Task
 from canrig.firmware_py.estimate import PseudoVelocityParams
@@ -513,9 +514,8 @@ def test_watchdog_heartbeat_timeout_is_strictly_more_than_its_syncs():
 # -- the rig node ---------------------------------------------------------------------------------------
 def _node(**rig):
     from canrig.rig_sim.config import RigParams, RigSetup
-    from canrig.rig_sim.node import RigNode
 
-    return RigNode(RigSetup(plant="sea", rate_hz=1000.0, seed=0, rig=RigParams(**rig), plant_params=SeaParams()))
+    return canrig_node(RigSetup(plant="sea", rate_hz=1000.0, seed=0, rig=RigParams(**rig), plant_params=SeaParams()))
 
 
 def _tx():
@@ -815,9 +815,8 @@ def test_node_perturbs_every_uncertain_parameter_by_the_seeded_spread():
     import random
 
     from canrig.rig_sim.config import RigParams, RigSetup
-    from canrig.rig_sim.node import RigNode
 
-    node = RigNode(
+    node = canrig_node(
         RigSetup(plant="sea", rate_hz=1000.0, seed=7, rig=RigParams(param_spread=0.1), plant_params=SeaParams())
     )
     rng, nominal = random.Random(7), SeaParams()
@@ -833,7 +832,9 @@ def test_node_command_timeout_record_and_capped_emcy_detail():
     from canrig.dbc.codec import get_codec
     from canrig.dbc.e2e import sync_counter
 
-    node = _enabled_node(command_timeout_syncs=2)
+    node = _enabled_node()
+    node.od[1].set(0x1400, 5, 2)  # the torque RPDO's deadline (CiA 301 event timer): 2 ms, 2 periods
+    node._configure_pdos()
     tx = _tx()
     node.handle(tx.sync(sync_counter(0)))
     node.handle(tx.torque(1, 1.0, sync_counter(0)))
@@ -889,9 +890,8 @@ def test_arm_node_reports_each_joint_in_its_own_frame():
     from canrig.dbc.e2e import sync_counter
     from canrig.firmware_py.encode import CommandFrames
     from canrig.rig_sim.config import RigParams, RigSetup
-    from canrig.rig_sim.node import RigNode
 
-    node = RigNode(RigSetup(plant="arm2", rate_hz=1000.0, seed=0, rig=RigParams(), plant_params=Arm2Params()))
+    node = canrig_node(RigSetup(plant="arm2", rate_hz=1000.0, seed=0, rig=RigParams(), plant_params=Arm2Params()))
     tx = CommandFrames((1, 2))
     node.boot()
     node.handle(tx.nmt(NMT.start))

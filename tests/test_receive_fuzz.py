@@ -10,6 +10,7 @@ import re
 import uuid
 
 import can
+from helpers import canrig_node
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -75,7 +76,7 @@ frames = st.one_of(garbage, contract)
 
 
 def enabled_rig() -> RigNode:
-    node = RigNode(RigSetup(plant="sea", rate_hz=1000.0, seed=0, rig=RigParams(), plant_params=SeaParams()))
+    node = canrig_node(RigSetup(plant="sea", rate_hz=1000.0, seed=0, rig=RigParams(), plant_params=SeaParams()))
     tx = CommandFrames((1,))
     node.boot()
     node.handle(tx.nmt(NMT.start))
@@ -117,7 +118,8 @@ def _closed_loop(injected: dict[int, list[can.Message]], ticks: int = 200):
         setup = controller_setup_from_doc({"run": {"rate_hz": 1000.0}})
         app = build_app(setup)
         rig = RigService(
-            rig_bus, RigNode(RigSetup(plant="sea", rate_hz=1000.0, seed=0, rig=RigParams(), plant_params=SeaParams()))
+            rig_bus,
+            canrig_node(RigSetup(plant="sea", rate_hz=1000.0, seed=0, rig=RigParams(), plant_params=SeaParams())),
         )
         rig.start()
         sent_garbage: list[can.Message] = []

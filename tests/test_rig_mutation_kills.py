@@ -18,6 +18,7 @@ import random
 
 import can
 import pytest
+from helpers import canrig_node
 
 import canrig.rig_sim.world as rig_world
 from canrig.dbc.canopen import NMT, Controlword, NmtState, PowerState
@@ -95,7 +96,7 @@ def test_sea_encoders_see_the_motor_angle_then_the_link_angle():
 
 # -- construction: parameters, integrator, power-on values -------------------------------------------
 def test_node_without_spread_leaves_the_seeded_rng_to_the_encoder_noise():
-    node = RigNode(_setup(seed=5, encoder_noise_counts=3.0))  # param_spread 0: the nominal plant
+    node = canrig_node(_setup(seed=5, encoder_noise_counts=3.0))  # param_spread 0: the nominal plant
     node.boot()
     node.handle(TX.nmt(NMT.start))
     motor, load, counter = CODEC["ENCODERS_1"].decode(node.handle(TX.sync(sync_counter(0)))[-1].data)
@@ -115,7 +116,7 @@ _PlainSeaParams = dataclasses.make_dataclass(
 
 def test_node_perturbs_nothing_of_a_plant_that_names_no_uncertain_field():
     assert not hasattr(_PlainSeaParams, "UNCERTAIN")
-    node = RigNode(_setup(params=_PlainSeaParams(), param_spread=0.5))
+    node = canrig_node(_setup(params=_PlainSeaParams(), param_spread=0.5))
     assert node.plant.params == _PlainSeaParams()  # no field to scale: the nominal values
 
 
@@ -138,9 +139,9 @@ def _step_three_newton_metres(node: RigNode) -> None:
 
 
 def test_node_integrates_a_plant_without_its_own_rk4_with_the_generic_one(monkeypatch):
-    fast = _enabled(RigNode(_setup()))
+    fast = _enabled(canrig_node(_setup()))
     monkeypatch.setattr(rig_world, "make_plant", lambda name, params: _WithoutRk4(make_plant(name, params)))
-    generic = _enabled(RigNode(_setup()))
+    generic = _enabled(canrig_node(_setup()))
     assert generic.world.advance is None and fast.world.advance is not None
     for node in (fast, generic):
         _step_three_newton_metres(node)
@@ -152,21 +153,21 @@ def test_node_steps_a_plant_with_its_own_rk4_not_the_generic_one(monkeypatch):
         raise AssertionError("the generic integrator was used")
 
     monkeypatch.setattr(rig_world, "integrate", generic)
-    node = _enabled(RigNode(_setup()))
+    node = _enabled(canrig_node(_setup()))
     _step_three_newton_metres(node)
     # from rest with 0 Nm the state stays exactly 0; then one period of 3 Nm in 10 sub-steps
     assert node.x == SeaPlant().advance([0.0] * 4, [3.0], 0.001, 10)
 
 
 def test_node_integrates_the_configured_substeps():
-    node = _enabled(RigNode(_setup(substeps=4)))  # not 0: the plant's default (10 at 1 kHz) is not used
+    node = _enabled(canrig_node(_setup(substeps=4)))  # not 0: the plant's default (10 at 1 kHz) is not used
     _step_three_newton_metres(node)
     assert node.physics_steps == 2 * 4
     assert node.x == SeaPlant().advance([0.0] * 4, [3.0], 0.001, 4)
 
 
 def test_node_powers_on_with_no_error_and_encoders_at_zero():
-    node = RigNode(_setup())
+    node = canrig_node(_setup())
     assert _read(node, 0x1001) == 0  # error register: nothing happened yet
     # before the first SYNC the encoders report the rest position, angle 0: 0 counts each
     assert _read(node, 0x6064) == 0  # motor encoder
@@ -174,7 +175,7 @@ def test_node_powers_on_with_no_error_and_encoders_at_zero():
 
 
 def test_a_locked_cycle_period_refuses_any_other():
-    node = RigNode(_setup(), locked_period_us=1000)
+    node = canrig_node(_setup(), locked_period_us=1000)
     (abort,) = _write(node, 0x1006, 0, 2000, 4)
     # abort (0x80) naming 0x1006:00, code "value range exceeded" 0x06090030 little-endian
     assert bytes(abort.data) == bytes([0x80, 0x06, 0x10, 0x00]) + ABORT.RANGE.to_bytes(4, "little")
@@ -184,7 +185,7 @@ def test_a_locked_cycle_period_refuses_any_other():
 
 # -- frames the node answers -------------------------------------------------------------------------
 def test_node_guarding_answers_the_state_with_a_toggling_bit():
-    node = RigNode(_setup())
+    node = canrig_node(_setup())
     node.boot()
     guard = can.Message(arbitration_id=0x701, is_remote_frame=True, dlc=1, is_extended_id=False)
     replies = [node.handle(guard)]  # pre-operational 0x7F, toggle bit 7 clear in the first reply
@@ -201,7 +202,7 @@ def test_node_guarding_answers_the_state_with_a_toggling_bit():
 
 
 def test_an_sdo_request_canopen_cannot_serve_is_aborted_naming_its_bytes():
-    node = RigNode(_setup())
+    node = canrig_node(_setup())
     # an upload segment request (0x60) with no transfer under way
     (abort,) = _sdo(node, [0x60, 0x12, 0x34, 0x56, 0, 0, 0, 0])
     # CiA 301 abort 0x80, bytes 1-3 of the request, general error 0x08000000 little-endian
@@ -210,7 +211,7 @@ def test_an_sdo_request_canopen_cannot_serve_is_aborted_naming_its_bytes():
 
 
 def test_a_sync_without_counter_is_the_next_one():
-    node = _enabled(RigNode(_setup()))
+    node = _enabled(canrig_node(_setup()))
     bare = can.Message(arbitration_id=0x080, data=b"", is_extended_id=False)  # 0x1019 = 0: no counter
     first = node.handle(bare)  # after none: counter 0 % 240 + 1 = 1
     assert (node.last_counter, node.syncs, node.periods) == (1, 1, 0)
@@ -218,14 +219,14 @@ def test_a_sync_without_counter_is_the_next_one():
     second = node.handle(bare)  # counter 2, one period later
     assert (node.last_counter, node.syncs, node.periods, node.physics_steps) == (2, 2, 1, 10)
     assert CODEC["ENCODERS_1"].decode(second[-1].data)[-1] == 2
-    wrap = _enabled(RigNode(_setup()))
+    wrap = _enabled(canrig_node(_setup()))
     wrap.handle(TX.sync(240))
     wrap.handle(bare)  # after 240: 240 % 240 + 1 = 1, one period later
     assert (wrap.last_counter, wrap.periods) == (1, 1)
 
 
 def test_an_unknown_nmt_command_is_counted_and_changes_nothing():
-    node = RigNode(_setup())
+    node = canrig_node(_setup())
     node.boot()
     unknown = can.Message(arbitration_id=0x000, data=b"\x03\x00", is_extended_id=False)  # no NMT command 3
     assert node.handle(unknown) == [] and node.handle(unknown) == []
@@ -233,7 +234,7 @@ def test_an_unknown_nmt_command_is_counted_and_changes_nothing():
 
 
 def test_a_feedback_tpdo_goes_out_at_its_transmission_type():
-    node = RigNode(_setup())
+    node = canrig_node(_setup())
     node.boot()
     assert _write_ok(node, 0x1800, 2, 2, 1) == []  # TPDO1 (ENCODERS_1): every 2nd SYNC
     node.handle(TX.nmt(NMT.start))
@@ -243,7 +244,7 @@ def test_a_feedback_tpdo_goes_out_at_its_transmission_type():
 
 # -- the SDO server's side effects -------------------------------------------------------------------
 def test_a_controlword_written_over_sdo_acts_and_reports_the_status():
-    node = RigNode(_setup())
+    node = canrig_node(_setup())
     node.boot()
     node.handle(TX.nmt(NMT.start))
     out = _write_ok(node, 0x6040, 0, int(Controlword.shutdown), 2)
@@ -253,7 +254,7 @@ def test_a_controlword_written_over_sdo_acts_and_reports_the_status():
 
 
 def test_rig_wide_objects_are_one_value_for_every_node_and_others_are_not():
-    node = RigNode(_setup(plant="arm2"))
+    node = canrig_node(_setup(plant="arm2"))
     assert _write_ok(node, 0x1006, 0, 2000, 4, node_id=2) == []  # to node 2
     assert _read(node, 0x1006, node_id=1) == 2000  # node 1 holds it too
     assert node.period_s == 0.002  # and the rig integrates 2 ms per SYNC
@@ -262,7 +263,7 @@ def test_rig_wide_objects_are_one_value_for_every_node_and_others_are_not():
 
 
 def test_writing_zero_to_0x1003_0_clears_the_error_history_and_nothing_else_does():
-    node = _enabled(RigNode(_setup()))
+    node = _enabled(canrig_node(_setup()))
     node.bus_lost("gone")
     assert (_read(node, 0x1003, 0), _read(node, 0x1003, 1)) == (1, 0x8100)  # one error, SYNC timeout code
     _write_ok(node, 0x6072, 0, 32767, 2)  # another object's subindex 0
@@ -272,7 +273,7 @@ def test_writing_zero_to_0x1003_0_clears_the_error_history_and_nothing_else_does
 
 
 def test_max_torque_limits_the_drive_below_its_peak():
-    node = _enabled(RigNode(_setup()))
+    node = _enabled(canrig_node(_setup()))
     _write_ok(node, 0x6072, 0, 1000, 2)  # 1000 permille of the rated 0x6076 = 10000 mNm: 10 Nm
     assert node.drives[1].peak_torque_nm == 10.0  # below the plant's 20 Nm
     node.handle(TX.sync(sync_counter(0)))
@@ -282,7 +283,7 @@ def test_max_torque_limits_the_drive_below_its_peak():
 
 
 def test_a_reset_communication_keeps_the_device_objects_and_a_reset_node_restores_them():
-    node = _enabled(RigNode(_setup()))
+    node = _enabled(canrig_node(_setup()))
     _write_ok(node, 0x6072, 0, 1000, 2)  # 10 Nm (above)
     node.bus_lost("gone")
     assert node.error_register[1] == 0x11
@@ -293,7 +294,9 @@ def test_a_reset_communication_keeps_the_device_objects_and_a_reset_node_restore
     assert _read(node, 0x6072) == 32767 and node.drives[1].peak_torque_nm == 20.0  # the EDS default again
     node.handle(TX.nmt(NMT.start))
     out = node.handle(TX.sync(sync_counter(0)))
-    assert _names(out)[-1] == "ENCODERS_1" and "JOINT_POSITION_1" not in _names(out)  # still the SEA's TPDO1
+    # the stock mapping again: TPDO2 (0x281) carries position (32 bit) and torque (16 bit) on SYNC,
+    # TPDO1 (0x181) the statusword on change only
+    assert [(m.arbitration_id, len(m.data)) for m in out] == [(0x701, 1), (0x281, 6)]  # heartbeat first
 
 
 # -- watchdogs and the error register ----------------------------------------------------------------
@@ -302,7 +305,7 @@ def _sync_without_command(node: RigNode, k: int) -> None:
 
 
 def test_only_entering_operation_enabled_rearms_the_command_watchdog():
-    again = _enabled(RigNode(_setup()))  # command timeout: 3 SYNCs
+    again = _enabled(canrig_node(_setup()))  # command timeout: 3 SYNCs
     for k in range(3):  # SYNC 0 starts the count; SYNCs 1 and 2 without command: 2 of 3
         _sync_without_command(again, k)
     again.handle(TX.controlword(1, int(Controlword.enable_operation), 0))  # already enabled: no change
@@ -310,7 +313,7 @@ def test_only_entering_operation_enabled_rearms_the_command_watchdog():
     ((reason, periods, time_s),) = [(str(f.reason), f.periods_to_zero_torque, f.time_s) for f in again.faults]
     assert (reason, periods, time_s) == ("command_timeout", 3, 0.003)
 
-    rearmed = _enabled(RigNode(_setup()))
+    rearmed = _enabled(canrig_node(_setup()))
     for k in range(3):
         _sync_without_command(rearmed, k)
     rearmed.handle(TX.controlword(1, int(Controlword.switch_on), 0))  # disable operation
@@ -324,7 +327,7 @@ def test_only_entering_operation_enabled_rearms_the_command_watchdog():
 
 
 def test_the_error_register_is_cleared_by_a_fault_reset_only():
-    node = _enabled(RigNode(_setup()))
+    node = _enabled(canrig_node(_setup()))
     assert node.error_register[1] == 0 and _read(node, 0x1001) == 0  # controlwords without a fault
     for k in range(4):
         _sync_without_command(node, k)  # command timeout at SYNC 3
@@ -339,14 +342,14 @@ def test_the_error_register_is_cleared_by_a_fault_reset_only():
 
 def test_the_heartbeat_consumer_counts_syncs_in_lockstep_only():
     # 0x1016 at power-on: 2 SYNCs x 1 ms = 2 ms, i.e. 2 SYNC periods in lockstep
-    realtime = _enabled(RigNode(_setup(heartbeat_timeout_syncs=2)))  # 0x2F10 = 0: the I/O layer's wall clock
+    realtime = _enabled(canrig_node(_setup(heartbeat_timeout_syncs=2)))  # 0x2F10 = 0: the I/O layer's wall clock
     assert realtime.watchdogs[1].heartbeat_timeout == 0
     for k in range(6):
         realtime.handle(TX.sync(sync_counter(k)))
         realtime.handle(TX.torque(1, 0.0, sync_counter(k)))
     assert realtime.faults == []
 
-    lockstep = RigNode(_setup(heartbeat_timeout_syncs=2))
+    lockstep = canrig_node(_setup(heartbeat_timeout_syncs=2))
     lockstep.boot()
     _write_ok(lockstep, 0x2F10, 0, 1, 1)
     lockstep = _enabled(lockstep)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import can
 import pytest
+from helpers import canrig_node
 
 from canrig.dbc.canopen import NMT, Controlword
 from canrig.dbc.codec import get_codec
@@ -18,7 +19,7 @@ CODEC = get_codec()
 
 
 def make_node(**rig) -> RigNode:
-    return RigNode(RigSetup(plant="sea", rate_hz=1000.0, seed=0, rig=RigParams(**rig), plant_params=SeaParams()))
+    return canrig_node(RigSetup(plant="sea", rate_hz=1000.0, seed=0, rig=RigParams(**rig), plant_params=SeaParams()))
 
 
 def enabled_node(**rig) -> RigNode:
@@ -114,8 +115,14 @@ def test_lost_sync_integrates_the_elapsed_periods():
 )
 def test_malformed_frames_are_counted_and_rejected(msg, reason):
     node = enabled_node()
-    assert node.handle(msg) == []
+    out = node.handle(msg)
     assert node.rejected[reason] == 1
+    if msg.arbitration_id == 0x201 and reason in ("crc", "dlc"):  # a received PDO dropped: EMCY (CiA 301)
+        (emcy,) = out
+        code = 0x8210 if reason == "dlc" else 0xFF01
+        assert emcy.arbitration_id == 0x81 and int.from_bytes(emcy.data[:2], "little") == code
+    else:
+        assert out == []
 
 
 def test_unknown_ids_are_ignored():
@@ -125,7 +132,7 @@ def test_unknown_ids_are_ignored():
 
 
 def _noisy_feedback(seed):
-    node = RigNode(
+    node = canrig_node(
         RigSetup(
             plant="sea", rate_hz=1000.0, seed=seed, rig=RigParams(encoder_noise_counts=3.0), plant_params=SeaParams()
         )
@@ -145,7 +152,7 @@ def test_same_seed_same_noise_different_seed_different_noise():
 
 def test_param_spread_is_seeded():
     def plant(seed):
-        return RigNode(
+        return canrig_node(
             RigSetup(plant="sea", rate_hz=1000.0, seed=seed, rig=RigParams(param_spread=0.2), plant_params=SeaParams())
         ).plant.params
 

@@ -14,6 +14,7 @@ import uuid
 
 import can
 import pytest
+from helpers import canrig_node
 
 from canrig.dbc.canopen import NMT, Controlword, EmcyCode, NmtState
 from canrig.dbc.codec import get_codec
@@ -43,7 +44,7 @@ def _enabled(timeout_syncs: int) -> RigNode:
     """A drive whose master said, over SDO in PRE-OPERATIONAL, that it runs in lockstep (0x2F10 = 1),
     so the drive counts its heartbeat consumer in SYNCs; the consumer time 0x1016:01 is the power-on
     value from [rig] heartbeat_timeout_syncs (a controller's bring-up writes its own instead)."""
-    node = RigNode(
+    node = canrig_node(
         RigSetup(
             plant="sea",
             rate_hz=1000.0,
@@ -99,7 +100,7 @@ def test_a_heartbeat_exactly_at_the_timeout_keeps_the_drive_running():
 
 
 def test_heartbeat_consumer_off_never_faults():
-    node = RigNode(
+    node = canrig_node(
         RigSetup(
             plant="sea", rate_hz=1000.0, seed=0, rig=RigParams(heartbeat_timeout_syncs=0), plant_params=SeaParams()
         )
@@ -125,7 +126,7 @@ def test_sync_loss_is_detected_under_steady_non_sync_traffic():
     setup = RigSetup(
         plant="sea", rate_hz=100.0, seed=0, rig=RigParams(heartbeat_timeout_syncs=0), plant_params=SeaParams()
     )
-    service = RigService(rig_bus, RigNode(setup), sync_timeout_s=10 / setup.rate_hz)
+    service = RigService(rig_bus, canrig_node(setup), sync_timeout_s=10 / setup.rate_hz)
     stop, quiet = threading.Event(), threading.Event()
     server = threading.Thread(target=service.serve, args=(stop, 0.5), name="rig", daemon=True)
     server.start()

@@ -38,6 +38,7 @@ from canrig.firmware_py.encode import CommandFrames
 from canrig.firmware_py.laws.registry import laws_for
 from canrig.rig_sim.integrate import integrate
 from canrig.rig_sim.node import RigNode
+from canrig.rig_sim.objects import store_profile
 from canrig.tools.bench.lockstep import PAIRS, _lockstep_run, _min, _now, _per
 from canrig.tools.bench.recorder import TRACED, _paired_recorder, _recorder, _recorder_inside, _recorder_line
 from canrig.tools.bench.report import grid
@@ -116,6 +117,7 @@ def _enabled_node(plant: str, law: str) -> tuple[Any, RigNode, CommandFrames, Fe
     r = resolve(None, {"plant": plant, "law": law})
     app = build_app(r.controller)
     node = RigNode(r.rig)
+    store_profile(node)  # canrig's mapping, as its bring-up writes it (the drive powers on stock)
     tx, rx = CommandFrames(app.node_ids), FeedbackFrames(app.node_ids)
     node.boot()
     node.handle(tx.nmt(NMT.start))
