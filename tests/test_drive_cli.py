@@ -68,9 +68,14 @@ def test_drive_commands_and_a_lockstep_run_against_a_flagless_rig(standalone):
         "vendor 0x43524947",
         "mode             10 cyclic synchronous torque",
         "statusword       0x0250 switch on disabled",
-        "error history: empty",
+        "error history (last EMCYs, newest first): empty",
+        "PDOs dropped     length 0, canrig CRC 0, canrig SYNC counter 0 (0x2F20)",
         "cycle period     1000 µs (1000 Hz)",
-        "TPDO1  0x181 valid    type 1    0x6064:00 Position actual value (32 bit)",
+        # the stock mapping a CiA 402 drive ships with: standard objects only
+        "RPDO1  0x201 valid    type 255  0x6040:00 Controlword (16 bit)",
+        "RPDO2  0x301 valid    type 1    0x6071:00 Target torque (16 bit)",
+        "TPDO1  0x181 valid    type 255  0x6041:00 Statusword (16 bit)",
+        "TPDO2  0x281 valid    type 1    0x6064:00 Position actual value (32 bit), 0x6077:00 Torque actual value",
     ):
         assert needle in out, out
     read = canrig("drive", "read", "0x1018:01", *bus)
@@ -86,6 +91,9 @@ def test_drive_commands_and_a_lockstep_run_against_a_flagless_rig(standalone):
     assert dry.returncode == 0, dry.stderr
     assert "  write 0x1006:00 Communication cycle period: 0x000003E8 (1000) -> 0x000007D0 (2000)" in dry.stdout
     assert "  write 0x2F10:00 Lockstep SYNC: 0x00 (0) -> 0x01 (1)" in dry.stdout
+    # canrig's own profile against the stock mapping: the counter and CRC mapped, the deadline set
+    assert "  write 0x1600:01 RPDO1 mapping parameter, Mapped object 1: 0x60400010 (1614807056) -> " in dry.stdout
+    assert "  write 0x1400:05 RPDO1 communication parameter, Event timer: 0x0000 (0) -> 0x0006 (6)" in dry.stdout
     assert "  write 0x1017:00 Producer heartbeat time: 0x00C8 (200) -> 0x00C8 (200)" not in dry.stdout
     assert "dry run: nothing written" in dry.stdout
     assert canrig("drive", "read", "0x1006", *bus).stdout.strip().endswith("(1000)")  # nothing was written

@@ -25,6 +25,9 @@ pytestmark = pytest.mark.socketcan
 HEARTBEAT_BOOTUP = (0x701, b"\x00")  # HEARTBEAT_1, NMT state boot-up
 
 
+RIG = [sys.executable, "-m", "canrig.tools.cli.main", "rig"]
+
+
 def test_drive_info_read_write_against_a_standalone_rig(tmp_path, vcan):
     """`canrig rig -i socketcan -c vcan0` with no other flag; `canrig drive info|read|write` over
     SDO through the kernel, as a user checks a real drive before the first run; a refused write
@@ -109,3 +112,26 @@ def test_monitor_decodes_every_frame_of_a_run(tmp_path, vcan):
         seen = [x for x in rec if is_controller_frame(x) is sender]
         assert digest_frames(seen) == digest_frames(mine)
     assert "node 1: q" in out
+
+
+def test_base_node_402_with_its_defaults_on_vcan0(tmp_path, vcan):
+    """canopen's BaseNode402 with its library defaults takes a flagless rig on vcan0 from boot-up to
+    OPERATION ENABLED in cyclic synchronous torque and turns the motor (tests/test_stock_master.py)."""
+    import canopen
+    from test_stock_master import drive_to_operation_enabled_and_turn
+
+    net = canopen.Network()
+    net.connect(interface="socketcan", channel=vcan)
+    rig = subprocess.Popen(
+        [*RIG, "--out", str(tmp_path / "rig"), "-i", "socketcan", "-c", vcan],
+        stderr=open(tmp_path / "rig.log", "wb"),
+        preexec_fn=sigint_default,
+    )
+    try:
+        drive_to_operation_enabled_and_turn(net)
+    finally:
+        if rig.poll() is None:
+            rig.send_signal(signal.SIGINT)
+            rig.wait(15)
+        net.disconnect()
+    assert rig.returncode == 0, (tmp_path / "rig.log").read_text()

@@ -59,9 +59,11 @@ def test_two_drive_enable_sequence_does_not_depend_on_the_transport(tmp_path):
 
 
 def _after_nmt_start(path):
+    """The frames from NMT start on, the drives' heartbeats aside: a drive on a real-time bus beats on
+    its own (wall-clock) 0x1017 timer, in lockstep with the SYNC (docs/hardware.md)."""
     frames = [(m.arbitration_id, bytes(m.data)) for m in can.LogReader(str(path))]
     start = frames.index((0x000, b"\x01\x00"))
-    return frames[start:]
+    return [f for f in frames[start:] if f[0] not in (0x701, 0x702)]
 
 
 def _tolerant(tmp_path, hold: int = 10):
@@ -109,7 +111,7 @@ def test_realtime_without_misses_matches_lockstep(tmp_path):
     rate, (overrides, _rt) = at_a_rate_the_machine_keeps(attempt, rates=(200.0, 100.0, 50.0))
     session.run(resolve(None, overrides), tmp_path / "lock")
     # the bring-up tells the drive the mode (0x2F10: 1 in lockstep, 0 in real time); from NMT start
-    # on, the two traces are the same frames
+    # on, the two traces are the same frames but the drive's heartbeats (its own timer in real time)
     lock_frames = _after_nmt_start(tmp_path / "lock" / "trace.log")
     rt_frames = _after_nmt_start(tmp_path / f"rt-{rate:g}" / "trace.log")
     assert rt_frames == lock_frames and len(lock_frames) > 100

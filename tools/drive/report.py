@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from canrig.dbc.canopen import StatusBits, power_state
+from canrig.dbc.canopen import EmcyCode, StatusBits, power_state
 from canrig.dbc.drive_od import describe
 from canrig.firmware_py.bringup import BringupRefused, Step, execute
 from canrig.tools.drive.link import DriveError, DriveLink
@@ -52,8 +52,26 @@ def _pdo_lines(link: DriveLink) -> list[str]:
         for number, m in sorted(pdo.map.items()):
             entries = ", ".join(f"{describe(v.index, v.subindex)} ({v.length} bit)" for v in m.map) or "nothing mapped"
             valid = "valid   " if m.enabled else "disabled"
+            deadline = _maybe(link, 0x1400 + number - 1, 5) if kind == "RPDO" else 0
+            if isinstance(deadline, int) and deadline:
+                entries += f"; deadline {deadline} ms"
             out.append(f"  {kind}{number}  0x{m.cob_id & 0x7FF:03X} {valid} type {m.trans_type:<3}  {entries}")
     return out
+
+
+def _emcy_text(code: int) -> str:
+    """``0x0000FF01 (pdo_crc_error)``: an error history entry (the EMCY error code in its low word)."""
+    try:
+        return f"0x{code:08X} ({EmcyCode(code & 0xFFFF).name})"
+    except ValueError:
+        return f"0x{code:08X}"
+
+
+def _pdo_errors(link: DriveLink) -> str:
+    counts = [_maybe(link, 0x2F20, s) for s in (1, 2, 3)]
+    if not all(isinstance(c, int) for c in counts):
+        return str(next(c for c in counts if not isinstance(c, int)))
+    return f"length {counts[0]}, canrig CRC {counts[1]}, canrig SYNC counter {counts[2]} (0x2F20)"
 
 
 def info_lines(link: DriveLink, guard_timeout_s: float) -> list[str]:
@@ -83,8 +101,9 @@ def info_lines(link: DriveLink, guard_timeout_s: float) -> list[str]:
         f"  mode             {mode} {_MODES.get(mode, '') if isinstance(mode, int) else ''} (display {display}); "
         f"supported 0x{int(_maybe(link, 0x6502) or 0):08X}",
         f"  statusword       {_statusword(word)}",
-        f"  error register   0x{reg:02X}; error history: "
-        + (", ".join(f"0x{code:08X}" for code in history) if history else "empty"),
+        f"  error register   0x{reg:02X}; error history (last EMCYs, newest first): "
+        + (", ".join(_emcy_text(code) for code in history) if history else "empty"),
+        f"  PDOs dropped     {_pdo_errors(link)}",
         f"  cycle period     {period} µs ({1e6 / period:g} Hz)"
         if period
         else "  cycle period     0 (no SYNC consumer)",
