@@ -100,17 +100,23 @@ def test_golden_rig_replays_identical(name):
     report = replay_rig(GOLDEN_DIR / name / TRACE_NAME)
     assert report.identical, format_rig_report(report)
     golden = json.loads((GOLDEN_DIR / name / "metrics.json").read_text())
-    assert report.frames_identical == report.rig_frames_in_trace > 0
+    # a real-time drive's own heartbeats (its wall-clock timer) are the frames not compared
+    assert report.frames_identical + report.rig_frames_not_compared == report.rig_frames_in_trace > 0
+    assert (report.rig_frames_not_compared > 0) == (golden["mode"] == "realtime")
     if golden["rig_mode"] != "none":  # a rig canrig started counts what it sent
         assert report.rig_frames_in_trace == golden["trace"]["reconciliation"]["rig_sent"]
     # every SYNC is a tick for the rig; the controller counts a held tick apart
     assert report.ticks_compared == golden["ticks"] + golden["held_ticks"]
+    beats = [
+        f"{report.rig_frames_not_compared} drive heartbeat(s) from its own wall-clock timer (real time): not compared"
+    ]
     if golden["rig_mode"] == "none":  # a standalone rig booted before the controller's trace began
         assert report.notes == [
-            "the trace begins with the controller's frames: the rig booted before it (not compared)"
+            *beats,
+            "the trace begins with the controller's frames: the rig booted before it (not compared)",
         ]
     else:
-        assert report.notes == []
+        assert report.notes == (beats if golden["mode"] == "realtime" else [])
 
 
 def _flatten(doc: dict, prefix: str = "") -> dict[str, object]:
@@ -326,4 +332,6 @@ def test_a_real_time_run_replays_identical_on_the_rig_side(tmp_path):
     assert out.metrics["rig_mode"] == "process" and out.metrics["ticks"] > 0
     report = replay_rig(tmp_path / "trace.log")
     assert report.identical, format_rig_report(report)
-    assert report.frames_identical == report.rig_frames_in_trace == sum(out.metrics["rig"]["frames_sent"].values())
+    sent = sum(out.metrics["rig"]["frames_sent"].values())
+    # all but the drive's own heartbeats, which in real time run on its wall-clock timer
+    assert report.frames_identical + report.rig_frames_not_compared == report.rig_frames_in_trace == sent

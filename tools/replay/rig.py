@@ -20,6 +20,10 @@ Fault injection of the run (``run.faults``) is replayed with the same seeded inj
 used: the controller's frames pass through its ``ctrl`` injector on their way to the rig, the rig's
 answers through its ``rig`` injector on their way to the comparison.
 
+A drive serving a real-time bus beats on its own clock (CiA 301 heartbeat producer, wall time):
+in a real-time trace those heartbeats are no function of the controller's frames, so they are left
+out of the comparison (a note says how many); its boot-up messages are compared.
+
 What it cannot replay: the rig's SYNC-loss watchdog (wall time without SYNC; its EMCY 0x8100 is
 reported as recorded, not produced, with a note), and a rig that did not start fresh (a standalone
 rig that served other controllers before the trace began: its plant state is not the initial one).
@@ -70,6 +74,13 @@ class _Capture(can.BusABC):
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         return None, False
+
+
+def _timer_heartbeat(msg: can.Message) -> bool:
+    """A drive's heartbeat other than its boot-up message."""
+    return (
+        is_rig_frame(msg) and 0x701 <= msg.arbitration_id <= 0x77F and len(msg.data) == 1 and msg.data[0] & 0x7F != 0
+    )
 
 
 def _is_sync_loss(msg: can.Message) -> bool:
@@ -172,6 +183,16 @@ def replay_rig(
     resolved = resolve(cfg)
     setup = resolved.rig
     notes: list[str] = []
+    wall_beats = resolved.run.mode == "realtime"
+    timer_beats = 0
+    if wall_beats:  # the drive's own heartbeat timer ran on wall time: not the controller's doing
+        kept = [f for f in frames if not _timer_heartbeat(f.msg)]
+        timer_beats = len(frames) - len(kept)
+        if timer_beats:
+            notes.append(
+                f"{len(frames) - len(kept)} drive heartbeat(s) from its own wall-clock timer (real time): not compared"
+            )
+        frames = kept
     sid = sync_id()
     # tick of every frame: SYNCs sent by the controller before it, minus one
     recorded: list[tuple[TraceFrame, int]] = []
@@ -192,6 +213,8 @@ def replay_rig(
     cmp = _Comparator(recorded, stop_at_first=not all_divergences)
 
     node = RigNode(setup)
+    if wall_beats:
+        node.use_wall_clock()  # its heartbeats follow a clock the replay does not have: none produced
     period = setup.period_s
     faults = [parse_fault(s) for s in resolved.run.faults]
     rig_out = _Capture()
@@ -259,9 +282,10 @@ def replay_rig(
         plant=resolved.run.plant,
         law=resolved.run.law,
         rate_hz=resolved.run.rate_hz,
-        frames_in_trace=len(frames),
+        frames_in_trace=len(frames) + timer_beats,
         ticks_in_trace=ticks_in_trace,
-        rig_frames_in_trace=len(recorded),
+        rig_frames_in_trace=len(recorded) + timer_beats,
+        rig_frames_not_compared=timer_beats,
         inputs_in_trace=len(inputs),
         ticks_compared=ticks_compared,
         frames_compared=cmp.compared,

@@ -63,6 +63,8 @@ class RigReplayReport:
     divergences: list[RigDivergence]
     notes: list[str] = field(default_factory=list)
     all_divergences: bool = False
+    #: Rig frames of the trace left out of the comparison: a real-time drive's own heartbeats.
+    rig_frames_not_compared: int = 0
 
     @property
     def identical(self) -> bool:
