@@ -41,6 +41,7 @@ class DriveFaults:
     nmt_state: NmtState
     _emcy: list[can.Message]
     _reported_status: dict[int, int | None]
+    pdo_errors: Any
 
     @property
     def t(self) -> float:  # pragma: no cover - RigNode defines it
@@ -131,3 +132,15 @@ class DriveFaults:
                 if self.drives[n].statusword != self._reported_status[n]:
                     out += self._status_frames(n)
         return out
+
+    def _pdo_dropped(self, node: int, reason: str) -> list[can.Message]:
+        """A received PDO of *node* failed check *reason*: counted; EMCY once per burst."""
+        if reason not in ("dlc", "crc", "counter"):
+            return []
+        code = self.pdo_errors.dropped(node, reason)
+        if code is None or self.nmt_state is NmtState.stopped:
+            return []
+        self.error_history[node].insert(0, int(code))
+        del self.error_history[node][4:]
+        count = self.pdo_errors.counts[node][reason]
+        return [self.frames.emcy(node, int(code), self.error_register[node] | 0x11, self.last_counter, count)]

@@ -33,7 +33,7 @@ from typing import Any
 
 import can
 
-from canrig.dbc.canopen import NMT, NmtState
+from canrig.dbc.canopen import NmtState
 from canrig.dbc.e2e import SYNC_COUNTER_MAX, counter_delta
 from canrig.dbc.errors import FrameError
 from canrig.rig_sim.config import RigSetup
@@ -41,6 +41,7 @@ from canrig.rig_sim.drive import Drive
 from canrig.rig_sim.faults import FAULT_CODES, DriveFaults
 from canrig.rig_sim.frames import NMT_COMMAND, NMT_NODE_ID, SYNC_COUNTER, RigFrames
 from canrig.rig_sim.heartbeat import HeartbeatTimer
+from canrig.rig_sim.nmt import NmtSlave
 from canrig.rig_sim.objects import BusTiming, power_on, read_timing
 from canrig.rig_sim.od import COUNTER_OBJECT, RIG_WIDE, DriveDictionary
 from canrig.rig_sim.pdo import CONTROLWORD, TARGET_TORQUE, Layout, read_layouts
@@ -61,7 +62,7 @@ _TIMING = frozenset({0x1006, 0x1016, 0x1017, 0x2F10, 0x2F11, 0x6072, 0x6076, 0x6
 _PDO_RECORDS = range(0x1400, 0x1C00)
 
 
-class RigNode(DriveFaults):
+class RigNode(NmtSlave, DriveFaults):
     """All drive nodes of one rig, with the plant they drive.
 
     :param setup: plant, power-on cycle period, seed and rig settings.
@@ -245,32 +246,7 @@ class RigNode(DriveFaults):
         """Rig time (s): SYNC periods elapsed times the period."""
         return self.world.t
 
-    # -- the heartbeat clock ----------------------------------------------------------------
-    @property
-    def wall_heartbeat(self) -> bool:
-        """The heartbeat runs on the clock :meth:`on_clock` injects (the I/O layer serves a real-time
-        bus and the master did not say it runs in lockstep), not with the SYNC."""
-        return self._wall_clock and not self.timing.lockstep
-
-    def use_wall_clock(self, on: bool = True) -> None:
-        """The I/O layer serves a real-time bus: heartbeats follow :meth:`on_clock` (unless 0x2F10 = 1)."""
-        self._wall_clock = on
-        self.heartbeats.restart()
-        self._configure_timing()
-
-    def on_clock(self, now_s: float) -> list[can.Message]:
-        """The injected clock reads *now_s* (s): the heartbeats due (every NMT state; none in lockstep)."""
-        if not self.wall_heartbeat:
-            return []
-        return [self.frames.heartbeat(n, self.nmt_state) for n in self.heartbeats.due(now_s, self.timing.heartbeat_ms)]
-
     # -- entry points -----------------------------------------------------------------------
-    def boot(self) -> list[can.Message]:
-        """Boot-up heartbeats (NMT state 0); the nodes then sit in pre-operational."""
-        self.nmt_state = NmtState.pre_operational
-        self.heartbeats.restart()
-        return [self.frames.heartbeat(n, NmtState.boot_up) for n in self.drives]
-
     def handle(self, msg: can.Message) -> list[can.Message]:
         """Process one received frame; return the frames to send in reply (in order).
 
@@ -362,18 +338,6 @@ class RigNode(DriveFaults):
             self._pending[node] = values[torque_at] * self.nm_per_permille[node]
         return out
 
-    def _pdo_dropped(self, node: int, reason: str) -> list[can.Message]:
-        """A received PDO of *node* failed check *reason*: counted; EMCY once per burst."""
-        if reason not in ("dlc", "crc", "counter"):
-            return []
-        code = self.pdo_errors.dropped(node, reason)
-        if code is None or self.nmt_state is NmtState.stopped:
-            return []
-        self.error_history[node].insert(0, int(code))
-        del self.error_history[node][4:]
-        count = self.pdo_errors.counts[node][reason]
-        return [self.frames.emcy(node, int(code), self.error_register[node] | 0x11, self.last_counter, count)]
-
     def _tick_frames(self, counter: int) -> list[can.Message]:
         emcy = self._emcy
         out: list[can.Message] = []
@@ -412,39 +376,6 @@ class RigNode(DriveFaults):
     def _status_frames(self, node: int) -> list[can.Message]:
         self._reported_status[node] = self.drives[node].statusword
         return [pdo.frame(None, self.last_counter) for pdo in self._status_tx if pdo.node == node]
-
-    def _guard_reply(self, node: int) -> can.Message:
-        """Node guarding (CiA 301): the NMT state with a toggle bit, on a remote frame 0x700+n."""
-        toggle = self._guard_toggle[node]
-        self._guard_toggle[node] ^= 0x80
-        return can.Message(arbitration_id=0x700 + node, data=[toggle | int(self.nmt_state)], is_extended_id=False)
-
-    def _on_nmt(self, command: int, node: int) -> list[can.Message]:
-        if node != 0 and node not in self.drives:
-            return []
-        if command == NMT.start:
-            was = self.nmt_state
-            self._configure()  # the PDOs as the master mapped them
-            self.nmt_state = NmtState.operational
-            if was is not NmtState.operational:
-                # CiA 301: event-driven TPDOs go out once on entering operational
-                return [f for n in self.drives for f in self._status_frames(n)]
-        elif command == NMT.stop:
-            self.nmt_state = NmtState.stopped
-        elif command == NMT.enter_pre_operational:
-            self.nmt_state = NmtState.pre_operational
-        elif command in (NMT.reset_node, NMT.reset_communication):
-            for n in self.drives:
-                self.drives[n] = Drive(n, self.drives[n].peak_torque_nm)
-                communication = command == NMT.reset_communication
-                power_on(self.od[n], self.setup, communication, self._plant_peak_nm(n))
-                self.error_register[n] = 0
-            self.nmt_state = NmtState.pre_operational
-            self._configure()
-            return self.boot()
-        else:
-            self.rejected["range"] += 1
-        return []
 
     # -- reporting --------------------------------------------------------------------------
     def metrics(self) -> dict[str, Any]:

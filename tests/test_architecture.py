@@ -65,6 +65,10 @@ def test_no_wall_clock_in_pure_modules():
         "rig_sim/world.py",
         "rig_sim/state.py",
         "rig_sim/pdosource.py",
+        "rig_sim/nmt.py",
+        "rig_sim/heartbeat.py",
+        "rig_sim/pdoerrors.py",
+        "rig_sim/faults.py",
         "rig_sim/drive.py",
         "rig_sim/encoders.py",
     ]

@@ -78,9 +78,7 @@ class _Capture(can.BusABC):
 
 def _timer_heartbeat(msg: can.Message) -> bool:
     """A drive's heartbeat other than its boot-up message."""
-    return (
-        is_rig_frame(msg) and 0x701 <= msg.arbitration_id <= 0x77F and len(msg.data) == 1 and msg.data[0] & 0x7F != 0
-    )
+    return is_rig_frame(msg) and 0x701 <= msg.arbitration_id <= 0x77F and len(msg.data) == 1 and msg.data[0] & 0x7F != 0
 
 
 def _is_sync_loss(msg: can.Message) -> bool:
