@@ -52,7 +52,10 @@ def test_a_rig_none_start_up_with_its_bring_up_replays(tmp_path):
     got = hil_run({"mode": "realtime", "rate_hz": 200.0, "duration_s": 0.5}, tmp_path / "run")
     trace = got.outcome.out_dir / "trace.log"
     frames = read_trace(trace)
-    assert frames[0].msg.arbitration_id == 0x000 and frames[0].msg.data[0] == 0x82  # reset-communication
+    # the standalone drive beats on its own (wall-clock) timer: only its heartbeats may come first
+    first = next(i for i, f in enumerate(frames) if f.msg.arbitration_id != 0x701)
+    assert all(bytes(f.msg.data) == b"\x7f" for f in frames[:first])  # PRE-OPERATIONAL
+    assert frames[first].msg.arbitration_id == 0x000 and frames[first].msg.data[0] == 0x82  # reset-communication
     assert _sdo_requests(trace) > 10
     report = replay_trace(trace)
     assert report.identical, format_report(report)
