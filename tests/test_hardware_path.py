@@ -92,11 +92,15 @@ def test_rig_none_against_a_standalone_rig_booted_first(bench, mode, flags):
     assert res.returncode == 0, res.stderr
     m = check_run_folder(bench, mode)
     frames = list(can.LogReader(str(bench.tmp / "run" / "trace.log")))
-    assert frames[0].arbitration_id == CODEC["NMT"].frame_id and bytes(frames[0].data) == NMT_RESET
+    # the drive beats on its own wall-clock timer from power-on: only its heartbeats may come first
+    first = next(i for i, f in enumerate(frames) if f.arbitration_id != 0x701)
+    assert all(bytes(f.data) == b"\x7f" for f in frames[:first])
+    assert frames[first].arbitration_id == CODEC["NMT"].frame_id and bytes(frames[first].data) == NMT_RESET
     if mode == "lockstep":
         report = replay_rig(bench.tmp / "run" / "trace.log")
         assert report.identical, format_rig_report(report)
-        assert report.frames_identical == sum(m["rig"]["frames_sent"].values())
+        # all but its wall-clock heartbeats before its master said "lockstep" (no SYNC before them)
+        assert report.frames_identical + report.rig_frames_not_compared == sum(m["rig"]["frames_sent"].values())
 
 
 def test_a_default_rig_integrates_the_runs_period(bench):

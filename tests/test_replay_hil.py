@@ -125,10 +125,11 @@ def test_the_loggers_saw_every_frame_of_the_run(bench):
     for fmt, path in loggers.items():
         frames = [f.msg for f in read_trace(path)]
         # every frame of the controller's trace, in the bus's order (which may differ from the
-        # controller's around late feedback); more only after the controller's last frame (a drive's
-        # answer that came when the controller no longer listened)
+        # controller's around late feedback); more only before the controller's first frame (the
+        # drive's heartbeat runs on its own timer from power-on) and after its last (a drive's answer
+        # that came when the controller no longer listened)
         extra = Counter(map(key, frames)) - Counter(map(key, own))
         assert not Counter(map(key, own)) - Counter(map(key, frames)), fmt
-        last_ctrl = max(i for i, m in enumerate(frames) if is_controller_frame(m))
-        tail = Counter(map(key, frames[last_ctrl + 1 :]))
-        assert not extra - tail, (fmt, extra)
+        ctrl = [i for i, m in enumerate(frames) if is_controller_frame(m)]
+        outside = Counter(map(key, frames[: ctrl[0]] + frames[ctrl[-1] + 1 :]))
+        assert not extra - outside, (fmt, extra)

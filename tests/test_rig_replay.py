@@ -110,6 +110,8 @@ def test_golden_rig_replays_identical(name):
     beats = [
         f"{report.rig_frames_not_compared} drive heartbeat(s) from its own wall-clock timer (real time): not compared"
     ]
+    if golden["mode"] != "realtime":
+        assert report.rig_frames_not_compared == 0  # a lockstep rig canrig started beats with the SYNC only
     if golden["rig_mode"] == "none":  # a standalone rig booted before the controller's trace began
         assert report.notes == [
             *beats,

@@ -21,8 +21,10 @@ used: the controller's frames pass through its ``ctrl`` injector on their way to
 answers through its ``rig`` injector on their way to the comparison.
 
 A drive serving a real-time bus beats on its own clock (CiA 301 heartbeat producer, wall time):
-in a real-time trace those heartbeats are no function of the controller's frames, so they are left
-out of the comparison (a note says how many); its boot-up messages are compared.
+in a real-time trace, and before the first SYNC of any trace (a standalone rig beats on wall time
+until its master says it runs in lockstep), those heartbeats are no function of the controller's
+frames, so they are left out of the comparison (a note says how many); its boot-up messages are
+compared.
 
 What it cannot replay: the rig's SYNC-loss watchdog (wall time without SYNC; its EMCY 0x8100 is
 reported as recorded, not produced, with a note), and a rig that did not start fresh (a standalone
@@ -182,15 +184,15 @@ def replay_rig(
     setup = resolved.rig
     notes: list[str] = []
     wall_beats = resolved.run.mode == "realtime"
-    timer_beats = 0
-    if wall_beats:  # the drive's own heartbeat timer ran on wall time: not the controller's doing
-        kept = [f for f in frames if not _timer_heartbeat(f.msg)]
-        timer_beats = len(frames) - len(kept)
-        if timer_beats:
-            notes.append(
-                f"{len(frames) - len(kept)} drive heartbeat(s) from its own wall-clock timer (real time): not compared"
-            )
-        frames = kept
+    # the drive's own heartbeat timer on wall time (a real-time bus, or a standalone rig before its
+    # master said it runs in lockstep, which no SYNC precedes): not the controller's doing
+    first_sync = next((i for i, f in enumerate(frames) if f.msg.arbitration_id == sync_id()), len(frames))
+    kept = [f for i, f in enumerate(frames) if not (_timer_heartbeat(f.msg) and (wall_beats or i < first_sync))]
+    timer_beats = len(frames) - len(kept)
+    if timer_beats:
+        when = "real time" if wall_beats else "before the first SYNC"
+        notes.append(f"{timer_beats} drive heartbeat(s) from its own wall-clock timer ({when}): not compared")
+    frames = kept
     sid = sync_id()
     # tick of every frame: SYNCs sent by the controller before it, minus one
     recorded: list[tuple[TraceFrame, int]] = []
