@@ -55,7 +55,7 @@ class FaultReason(enum.StrEnum):
     #: a pre-flight check refused to enable the drives
     REFUSED = "refused"
     # drive (rig)
-    #: no valid torque command for ``command_timeout_syncs`` SYNCs (EMCY 0x8250)
+    #: no valid torque command within the RPDO deadline (the torque RPDO's event timer 0x140x:05; EMCY 0x8250)
     COMMAND_TIMEOUT = "command_timeout"
     #: the controller's heartbeat stopped (EMCY 0x8130)
     HEARTBEAT_LOST = "heartbeat_lost"

@@ -167,8 +167,9 @@ def _wait_ready(path: Path, proc: subprocess.Popen, timeout_s: float = 30.0) -> 
 
 
 def _from_nmt_start(msgs: list) -> list[tuple[int, bytes]]:
+    """From NMT start on, the drives' heartbeats aside (in real time they run on the drive's own timer)."""
     frames = [(m.arbitration_id, bytes(m.data)) for m in msgs]
-    return frames[frames.index((0x000, b"\x01\x00")) :]
+    return [f for f in frames[frames.index((0x000, b"\x01\x00")) :] if f[0] not in (0x701, 0x702)]
 
 
 def _counted(stdout: str) -> int:
