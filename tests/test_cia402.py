@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from helpers import canrig_node
 
 from canrig.dbc.canopen import PowerState
 from canrig.dbc.drive_od import load_od
@@ -236,11 +237,10 @@ def _rig(**objects: tuple[int, int]):
     from canrig.dbc.canopen import NMT, Controlword
     from canrig.firmware_py.encode import CommandFrames
     from canrig.rig_sim.config import RigParams, RigSetup
-    from canrig.rig_sim.node import RigNode
     from canrig.rig_sim.plants.sea import SeaParams
 
     tx = CommandFrames((1,))
-    node = RigNode(
+    node = canrig_node(  # canrig's mapping on the stock drive, as its bring-up writes it
         RigSetup(plant="sea", rate_hz=1000.0, seed=0, rig=RigParams(status_every=1), plant_params=SeaParams())
     )
     node.boot()

@@ -5,7 +5,7 @@ Each expectation is the standard's (CiA 301: heartbeat producer 0x1017 on the no
 EMCY 0x8210 "PDO not processed due to length error"; the error history 0x1003; a PDO's valid bit
 and re-mapping in any NMT state, only a valid PDO's identifier and mapping frozen; RPDO deadline
 monitoring from the event timer, sub 5) or canrig's profile's (CRC and SYNC counter EMCYs in the
-manufacturer range, counted in 0x2F20), not the code's.
+manufacturer range, counted in 0x2F30), not the code's.
 """
 
 from __future__ import annotations
@@ -149,7 +149,7 @@ def test_a_pdo_of_the_wrong_length_yields_emcy_0x8210():
     out = node.handle(can.Message(arbitration_id=0x301, data=b"\x64\x00\x00", is_extended_id=False))
     assert _emcy_codes(out) == [0x8210]
     assert get_codec()["EMCY_1"].decode(out[0].data)[1] & 0x10  # error register: communication error
-    assert _read(node, 0x2F20, 1) == 1 and _read(node, 0x1003, 1) == 0x8210  # counted, in the error history
+    assert _read(node, 0x2F30, 1) == 1 and _read(node, 0x1003, 1) == 0x8210  # counted, in the error history
     assert node.drives[1].enabled and not node.faults  # the drive carries on
 
 
@@ -165,9 +165,9 @@ def test_a_bad_crc_yields_one_manufacturer_emcy_per_burst_and_is_counted():
     assert [_emcy_codes(out) for out in burst] == [[0xFF01], [], []]  # once per burst
     assert node.handle(good) == []
     assert _emcy_codes(node.handle(bad)) == [0xFF01]  # a new burst after a PDO that passed
-    assert (_read(node, 0x2F20, 1), _read(node, 0x2F20, 2), _read(node, 0x2F20, 3)) == (0, 4, 0)
+    assert (_read(node, 0x2F30, 1), _read(node, 0x2F30, 2), _read(node, 0x2F30, 3)) == (0, 4, 0)
     late = TX.torque(1, 1.0, sync_counter(7))  # answers no SYNC of now
-    assert _emcy_codes(node.handle(late)) == [0xFF02] and _read(node, 0x2F20, 3) == 1
+    assert _emcy_codes(node.handle(late)) == [0xFF02] and _read(node, 0x2F30, 3) == 1
     assert node.pdo_errors.counts[1] == {"dlc": 0, "crc": 4, "counter": 1}
     assert _read(node, 0x1003, 1) == 0xFF02 and _read(node, 0x1003, 2) == 0xFF01  # newest first
 

@@ -69,7 +69,7 @@ def test_drive_commands_and_a_lockstep_run_against_a_flagless_rig(standalone):
         "mode             10 cyclic synchronous torque",
         "statusword       0x0250 switch on disabled",
         "error history (last EMCYs, newest first): empty",
-        "PDOs dropped     length 0, canrig CRC 0, canrig SYNC counter 0 (0x2F20)",
+        "PDOs dropped     length 0, canrig CRC 0, canrig SYNC counter 0 (0x2F30)",
         "cycle period     1000 µs (1000 Hz)",
         # the stock mapping a CiA 402 drive ships with: standard objects only
         "RPDO1  0x201 valid    type 255  0x6040:00 Controlword (16 bit)",

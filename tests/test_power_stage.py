@@ -8,6 +8,7 @@ import math
 
 import can
 import pytest
+from helpers import canrig_node
 
 from canrig.dbc.canopen import NMT, Controlword, StatusBits
 from canrig.dbc.codec import get_codec
@@ -46,7 +47,7 @@ def sdo_read(node: RigNode, n: int, index: int, sub: int = 0) -> int:
 def sea_rig(**objects: tuple[int, int]) -> RigNode:
     """A SEA rig, *objects* (``x2111=(value, size)``) written in PRE-OPERATIONAL, then enabled."""
     rig = RigParams(status_every=1)  # a status PDO every SYNC: every tick is seen
-    node = RigNode(RigSetup(plant="sea", rate_hz=1000.0, seed=0, rig=rig, plant_params=SeaParams()))
+    node = canrig_node(RigSetup(plant="sea", rate_hz=1000.0, seed=0, rig=rig, plant_params=SeaParams()))
     node.boot()
     for key, (value, size) in objects.items():
         sdo_write(node, 1, int(key[1:], 16), 0, value, size)
