@@ -127,10 +127,12 @@ def store_profile(node: Any, profile: str = "canrig", deadline_periods: int = 3)
     canrig's bring-up writes them, torque RPDO deadline included, without a master (for tools and
     tests that drive a node frame by frame); the status TPDO's transmission type is ``[rig]
     status_every``."""
+    from canrig.dbc.canopen import FEEDBACK_LAYOUTS
     from canrig.dbc.profiles import pdo_plan
 
+    layout = FEEDBACK_LAYOUTS[node.plant.feedback_role]  # the DBC's bus layout (a plug-in plant's too)
     for n, od in node.od.items():
-        pdos = pdo_plan(profile, n, node.setup.plant)
+        pdos = pdo_plan(profile, n, layout)
         store_pdos(od, pdos, node.setup.rig.status_every)
         period_ms = int(od.get(0x1006)) / 1000.0
         for pdo in pdos:

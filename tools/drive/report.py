@@ -68,10 +68,10 @@ def _emcy_text(code: int) -> str:
 
 
 def _pdo_errors(link: DriveLink) -> str:
-    counts = [_maybe(link, 0x2F20, s) for s in (1, 2, 3)]
+    counts = [_maybe(link, 0x2F30, s) for s in (1, 2, 3)]
     if not all(isinstance(c, int) for c in counts):
         return str(next(c for c in counts if not isinstance(c, int)))
-    return f"length {counts[0]}, canrig CRC {counts[1]}, canrig SYNC counter {counts[2]} (0x2F20)"
+    return f"length {counts[0]}, canrig CRC {counts[1]}, canrig SYNC counter {counts[2]} (0x2F30)"
 
 
 def info_lines(link: DriveLink, guard_timeout_s: float) -> list[str]:
