@@ -18,6 +18,7 @@ is reported in :class:`LoopResult`.
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable
 
 import can
@@ -157,6 +158,8 @@ class ControlLoop(StartupSequence):
         #: how long the last command is held without fresh feedback (:mod:`canrig.firmware_py.hold`)
         self.hold = HoldPolicy(params.hold_ticks)
         self._booted: set[int] = set()
+        #: Start-up steps sent again after a lost frame, by what was awaited (boot, NMT start, enable).
+        self.retries: Counter[str] = Counter()
         self._last_counter = 0
         self._tick: int | None = None
         self._last_torques: list[float] = [0.0] * len(app.node_ids)
