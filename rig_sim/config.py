@@ -53,6 +53,12 @@ class RigParams:
     #: SYNC loss in lockstep runs, where the period means nothing in wall time (s): the power-on
     #: value of object 0x2F11 (the master may write another).
     lockstep_sync_timeout_s: float = 2.0
+    #: Power-on RPDO deadline of the torque RPDO (0x140x:05), in SYNC periods; 0 (default): off, as a
+    #: stock drive powers on (canrig's bring-up writes the deadline itself, from ``[controller.drive]
+    #: command_timeout_periods``). Kept so that configurations written before the deadline became an
+    #: object of the drive (every run folder of earlier versions has ``command_timeout_syncs = 3``)
+    #: still load and behave as they did; written to an effective configuration only when set.
+    command_timeout_syncs: int = 0
 
     def __post_init__(self) -> None:
         require(self.substeps >= 0, "substeps", self.substeps, "must be >= 1 (or 0: the plant's default)")
@@ -71,6 +77,12 @@ class RigParams:
         require(self.sync_timeout_periods >= 2, "sync_timeout_periods", self.sync_timeout_periods, "must be >= 2")
         require(
             self.lockstep_sync_timeout_s > 0, "lockstep_sync_timeout_s", self.lockstep_sync_timeout_s, "must be > 0"
+        )
+        require(
+            self.command_timeout_syncs >= 0,
+            "command_timeout_syncs",
+            self.command_timeout_syncs,
+            "must be >= 0 (0: no RPDO deadline at power-on)",
         )
 
 
@@ -103,6 +115,8 @@ class RigSetup:
     def to_doc(self) -> dict[str, Any]:
         """The rig's part of an effective configuration document."""
         table = to_table(self.rig)
+        if not self.rig.command_timeout_syncs:  # the goldens' configurations pin every key written
+            del table["command_timeout_syncs"]
         if self.plant_params is not None:
             table[param_tables(self.plant)[-1]] = to_table(self.plant_params)
         power = {key: value for key, value in to_table(self.power).items() if value}

@@ -45,6 +45,11 @@ def power_on(
     # the lockstep objects describe the master's communication: a reset communication clears them too
     od.set(0x2F10, 0, 0)
     od.set(0x2F11, 0, round(rig.lockstep_sync_timeout_s * 1000))
+    if rig.command_timeout_syncs:  # [rig] command_timeout_syncs: a power-on deadline on the torque RPDO
+        for k in range(4):
+            mapped = (od.get(0x1600 + k, s) >> 16 for s in range(1, int(od.get(0x1600 + k, 0)) + 1))
+            if 0x6071 in mapped:
+                od.set(0x1400 + k, 5, max(1, round(rig.command_timeout_syncs * period_ms)))
     if not communication_only:  # the power stage: the drive's own setup, kept by a reset communication
         store_power_on(od, power_on_values(setup.plant, od.node_id - 1, setup.power, peak_torque_nm))
 

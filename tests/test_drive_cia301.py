@@ -213,3 +213,26 @@ def test_the_rpdo_deadline_is_its_event_timer():
         out += node.handle(TX.sync(sync_counter(k)))
     (fault,) = node.faults
     assert str(fault.reason) == "command_timeout" and _emcy_codes(out) == [0x8250]
+
+
+def test_a_configuration_of_earlier_versions_keeps_its_command_timeout_as_a_power_on_deadline():
+    """``[rig] command_timeout_syncs`` (written by every run folder before the deadline became the
+    drive's object) is the torque RPDO's power-on event timer: 3 SYNCs without a torque PDO while
+    enabled fault the drive, with or without a master that writes the deadline; by default, none."""
+    setup = RigSetup(
+        plant="sea", rate_hz=500.0, seed=0, rig=RigParams(command_timeout_syncs=3), plant_params=SeaParams()
+    )
+    node = RigNode(setup)
+    assert _read(node, 0x1401, 5) == 6  # RPDO2 carries the torque at power-on: 3 periods of 2 ms
+    assert _read(node, 0x1400, 5) == 0  # the controlword's RPDO has no deadline
+    assert "command_timeout_syncs" not in RigSetup(**{**setup.__dict__, "rig": RigParams()}).to_doc()["rig"]
+    assert setup.to_doc()["rig"]["command_timeout_syncs"] == 3
+    _enable(node, _stock_controlword)
+    out = []
+    for k in range(4):
+        out += node.handle(TX.sync(sync_counter(k)))
+    (fault,) = node.faults
+    assert str(fault.reason) == "command_timeout" and _emcy_codes(out) == [0x8250]
+    for command in (NMT.reset_communication,):  # a reset communication stores it again
+        node.handle(TX.nmt(command))
+    assert _read(node, 0x1401, 5) == 6
