@@ -183,5 +183,7 @@ def test_a_start_up_watchdog_fault_with_rig_none_replays(tmp_path):
     assert [f["reason"] for f in outcome.metrics["faults"]] == ["watchdog"]
     report = replay_trace(outcome.out_dir / "trace.log")
     assert report.identical, format_report(report)
-    assert [f.reason for f in report.faults] == ["watchdog"] and report.frames_compared == 1
+    # the broadcast reset communication, then the bring-up's retries: a reset of the silent node 1
+    # after each boot-up wait ([controller.drive] sdo_attempts = 3 attempts in all)
+    assert [f.reason for f in report.faults] == ["watchdog"] and report.frames_compared == 3
     assert any("boot: reset" in a for a in report.assumed)
