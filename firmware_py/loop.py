@@ -43,6 +43,7 @@ from canrig.firmware_py.decode import (
 )
 from canrig.firmware_py.encode import CommandFrames
 from canrig.firmware_py.errors import DriveFault, StartupRefused, WatchdogTimeout
+from canrig.firmware_py.faultmap import record_fault
 from canrig.firmware_py.hold import HoldPolicy
 from canrig.firmware_py.result import FrameSink, LoopResult, RowSink
 from canrig.firmware_py.slots import FeedbackSlots
@@ -356,7 +357,6 @@ class ControlLoop(StartupSequence):
     def _release(self) -> None:
         """Hook after shut-down, always called when :meth:`_prepare` was."""
 
-    # -- entry point ------------------------------------------------------------------------
     def run(self) -> LoopResult:
         """Start up, run every tick, shut down; faults end up in :attr:`LoopResult.faults`."""
         res = self.result
@@ -374,15 +374,8 @@ class ControlLoop(StartupSequence):
             res.refused = str(exc)
         except KeyboardInterrupt:
             res.interrupted = True
-        except WatchdogTimeout as exc:
-            sup.fault(FaultReason.WATCHDOG, self._tick, detail=str(exc))
-        except DriveFault as exc:
-            if not sup.faulted:
-                sup.fault(FaultReason.DRIVE_FAULT, self._tick, detail=str(exc))
-        except (can.CanError, OSError) as exc:
-            sup.fault(FaultReason.BUS_ERROR, self._tick, detail=f"{type(exc).__name__}: {exc}", cause=type(exc))
         except Exception as exc:  # noqa: BLE001 - a bug in a law must not leave the drives enabled
-            sup.fault(FaultReason.INTERNAL_ERROR, self._tick, detail=f"{type(exc).__name__}: {exc}", cause=type(exc))
+            record_fault(sup, self._tick, exc)  # which fault it is: canrig.firmware_py.faultmap
         finally:
             try:
                 self._shutdown()

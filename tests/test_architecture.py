@@ -125,7 +125,7 @@ TOOLS_LAYERS: dict[str, set[str]] = {
 KNOWN_CIRCLES: set[frozenset[str]] = set()
 
 #: Modules over the size limit that another change of issue 20 splits; checked to be still over.
-KNOWN_LONG: set[str] = {"firmware_py/loop.py"}
+KNOWN_LONG: set[str] = set()
 
 MAX_LINES = 400
 
