@@ -30,7 +30,7 @@ from canrig.firmware_py.estimate import BackwardDifference
 from canrig.firmware_py.feedback import UnwrappedAngle
 from canrig.firmware_py.laws.guard import LawGuard
 from canrig.firmware_py.laws.protocol import ArmInput
-from canrig.firmware_py.laws.registry import build_law, law_tables, load_law
+from canrig.firmware_py.laws.registry import build_law, law_tables, named_law
 from canrig.firmware_py.laws.torque_bound import BoundTerms, torque_bounds
 from canrig.firmware_py.limit import TorqueLimiter
 from canrig.firmware_py.models.arm2 import Arm2Model
@@ -166,9 +166,9 @@ class Arm2App(App):
         reference: str | type | None = None,
         name: str | None = None,
     ) -> None:
-        law_cls = load_law(law) if isinstance(law, str) else law
+        law_cls, law_name = named_law(law, name)
         #: How the run named the law (its spec), in messages and faults.
-        self.law_name = name or (law if isinstance(law, str) else f"{law_cls.__module__}:{law_cls.__qualname__}")
+        self.law_name = law_name
         self.task = task
         self.period_s = period_s
         self.model = task.model()

@@ -32,6 +32,7 @@ __all__ = [
     "law_tables",
     "laws_for",
     "load_law",
+    "named_law",
     "source_file",
     "source_sha256",
 ]
@@ -106,3 +107,13 @@ def source_sha256(cls: type) -> str:
     if path is None or not path.is_file():
         return ""
     return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def named_law(law: str | type, name: str | None = None) -> tuple[type, str]:
+    """The law class of *law* (a spec, loaded, or the class itself) and how the run names it in
+    messages and faults: *name*, else the spec, else ``module:QualName``.
+
+    :raises PluginError: the spec names no law.
+    """
+    law_cls = load_law(law) if isinstance(law, str) else law
+    return law_cls, name or (law if isinstance(law, str) else f"{law_cls.__module__}:{law_cls.__qualname__}")
