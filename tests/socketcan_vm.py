@@ -143,9 +143,12 @@ def install(allow: bool) -> None:
             raise SystemExit(2)
 
 
-def guest_script(out: Path, pytest_args: list[str], command: str | None, timeout_s: float = 3600.0) -> str:
+def guest_script(
+    out: Path, pytest_args: list[str], command: str | None, timeout_s: float = 3600.0, emulated: bool = True
+) -> str:
     """The shell script the guest runs: the buses, then pytest (or *command*) in this checkout,
-    stopped after *timeout_s* seconds."""
+    stopped after *timeout_s* seconds; *emulated*: the VM runs without KVM (``CANRIG_VM_EMULATED=1``
+    in the guest, for the tests whose timing a software-emulated CPU cannot meet)."""
     py = shlex.quote(sys.executable)
     buses = " ".join(BUSES)
     if command is None:
@@ -164,7 +167,7 @@ for b in {buses}; do
 done
 echo "{READY} {buses} (kernel $(uname -r), $(nproc) CPUs)"
 cd {shlex.quote(str(ROOT))}
-export PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 HOME=/tmp CANRIG_VM=1
+export PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 HOME=/tmp CANRIG_VM=1 CANRIG_VM_EMULATED={int(emulated)}
 # the guest stops by itself at the deadline, also if the host side was killed
 timeout -k 10 {int(timeout_s)} bash -c {shlex.quote(run)} 2>&1 | tee {shlex.quote(str(out / "pytest.txt"))}
 exit "${{PIPESTATUS[0]}}"
@@ -294,7 +297,9 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     for name in ("pytest.txt", "junit.xml", "stages.json"):
         (out / name).unlink(missing_ok=True)
-    (out / "guest.sh").write_text(guest_script(out, pytest_args, args.command, args.timeout), encoding="utf-8")
+    (out / "guest.sh").write_text(
+        guest_script(out, pytest_args, args.command, args.timeout, emulated=not args.kvm), encoding="utf-8"
+    )
     rc = 130
 
     def _terminate(signum: int, _frame: object) -> None:
