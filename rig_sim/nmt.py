@@ -92,6 +92,7 @@ class NmtSlave:
             self._configure()  # the PDOs as the master mapped them
             self.nmt_state = NmtState.operational
             if was is not NmtState.operational:
+                self.state.last_counter = 0  # CiA 301: the SYNC producer's counter restarts at 1
                 # CiA 301: event-driven TPDOs go out once on entering operational
                 return [f for n in self.drives for f in self._status_frames(n)]
         elif command == NMT.stop:
@@ -105,6 +106,7 @@ class NmtSlave:
                 power_on(self.od[n], self.setup, communication, self._plant_peak_nm(n))
                 self.error_register[n] = 0
             self.nmt_state = NmtState.pre_operational
+            self.state.last_counter = 0  # the next SYNC is one period on, whatever its counter
             self._configure()
             return self.boot()
         else:

@@ -295,7 +295,8 @@ class RigNode(NmtSlave, DriveFaults):
             self.rejected["range"] += 1
             return []
         if self.syncs:
-            elapsed = counter_delta(state.last_counter, counter)
+            # 0: forgotten by an NMT reset or start, as a new master's SYNC counter restarts at 1
+            elapsed = counter_delta(state.last_counter, counter) if state.last_counter else 1
             if elapsed == 0:
                 self.duplicate_syncs += 1
                 return []

@@ -157,6 +157,7 @@ class RigService:
                 for n, ms in node.timing.consumer_ms.items():
                     if ms and now - last_beat > ms / 1000.0 and node.drives[n].enabled:
                         self._send_all(node.heartbeat_lost(n, now - last_beat))
+                        last_beat = None  # CiA 301: the event once; the next heartbeat re-arms it
             if msg is None:
                 continue
             is_sync = msg.arbitration_id == sync_id and not msg.is_extended_id
@@ -168,6 +169,10 @@ class RigService:
             elif msg.arbitration_id == beat_id and not msg.is_extended_id:
                 last_beat = now
             replies = handle(msg)
+            if msg.arbitration_id == 0 and node.nmt_state is not NmtState.operational:
+                # NMT reset (or a stop) of this node: its consumer waits for the next master's first
+                # heartbeat (CiA 301); the last master's must not count against the next one
+                last_beat = None
             if msg.arbitration_id == 0 and node.nmt_state is NmtState.operational and not operational:
                 # NMT start built the PDO codecs from the mappings: exempt them from the collector's
                 # full passes too, before the SYNCs come (as quiet_gc does for the start-up's objects)

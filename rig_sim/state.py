@@ -34,7 +34,7 @@ class RigState:
     error_register: dict[int, int] = field(default_factory=dict)
     #: Error history 0x1003, newest first.
     error_history: dict[int, list[int]] = field(default_factory=dict)
-    #: Counter of the last SYNC received (1..240).
+    #: Counter of the last SYNC received (1..240; 0: none since power-on, NMT reset or NMT start).
     last_counter: int = 0
 
     def __post_init__(self) -> None:

@@ -12,6 +12,7 @@ from canrig.dbc.e2e import sync_counter
 from canrig.firmware_py.encode import CommandFrames
 from canrig.rig_sim.config import RigParams, RigSetup
 from canrig.rig_sim.node import RigNode
+from canrig.rig_sim.objects import store_profile
 from canrig.rig_sim.plants.sea import SeaParams
 
 TX = CommandFrames((1,))
@@ -100,6 +101,25 @@ def test_lost_sync_integrates_the_elapsed_periods():
     node.handle(TX.sync(sync_counter(0)))
     node.handle(TX.sync(sync_counter(3)))
     assert node.periods == 3 and node.physics_steps == 30
+
+
+@pytest.mark.parametrize("first", [0, 9])
+@pytest.mark.parametrize("command", [NMT.reset_communication, NMT.reset_node, NMT.enter_pre_operational])
+def test_a_new_masters_sync_counter_restarts_one_period_on(command, first):
+    """A second master (after an NMT reset, or pre-operational and start again) starts its SYNC
+    counter at 1 (CiA 301), or wherever it likes. The drive takes that first SYNC as one period, not
+    as the 236 periods from counter 5 round to 1, which would integrate a quarter of a second of
+    physics at once."""
+    node = enabled_node()
+    for k in range(5):
+        node.handle(TX.sync(sync_counter(k)))
+    assert node.periods == 4
+    node.handle(TX.nmt(command))
+    store_profile(node)  # a reset restores the stock mapping; the bring-up writes canrig's again
+    node.handle(TX.nmt(NMT.start))
+    node.handle(TX.sync(sync_counter(first)))
+    node.handle(TX.sync(sync_counter(first + 1)))
+    assert node.periods == 6 and node.physics_steps == 60
 
 
 @pytest.mark.parametrize(

@@ -22,6 +22,7 @@ from canrig.dbc.e2e import sync_counter
 from canrig.firmware_py.encode import CommandFrames
 from canrig.rig_sim.config import RigParams, RigSetup
 from canrig.rig_sim.node import RigNode
+from canrig.rig_sim.objects import store_profile
 from canrig.rig_sim.plants.sea import SeaParams
 from canrig.rig_sim.service import RigService
 
@@ -174,3 +175,55 @@ def _wait_for(bus: can.BusABC, pred, timeout_s: float = 30.0) -> can.Message:
         if msg is not None and pred(msg):
             return msg
     raise AssertionError(f"no matching frame within {timeout_s:g} s")
+
+
+# -- the heartbeat consumer across masters ------------------------------------------------------------
+def _run_once(ctrl: can.BusABC, node: RigNode, first_beat_after: int) -> None:
+    """One master's start against a standalone rig: reset communication, NMT start, the enable
+    sequence, five SYNCs with their torque; its first heartbeat after SYNC *first_beat_after*. Then
+    reads the statusword over SDO and waits for the answer (an event: the rig handles its frames in
+    order, so it has handled every frame before). Reset communication restores the stock mapping;
+    canrig's is stored again once the boot-up is out (the rig idles in its receive then), standing in
+    for the bring-up's SDO writes."""
+    ctrl.send(TX.nmt(NMT.reset_communication))
+    _wait_for(ctrl, lambda m: m.arbitration_id == 0x701 and m.data[:1] == b"\x00")  # its boot-up
+    store_profile(node)
+    ctrl.send(TX.nmt(NMT.start))
+    for cw in (Controlword.shutdown, Controlword.switch_on, Controlword.enable_operation):
+        ctrl.send(TX.controlword(1, int(cw), 0))
+    for k in range(5):
+        ctrl.send(TX.sync(sync_counter(k)))
+        ctrl.send(TX.torque(1, 0.0, sync_counter(k)))
+        if k == first_beat_after:
+            ctrl.send(TX.heartbeat(NmtState.operational))
+    ctrl.send(can.Message(arbitration_id=0x601, data=bytes([0x40, 0x41, 0x60, 0, 0, 0, 0, 0]), is_extended_id=False))
+    _wait_for(ctrl, lambda m: m.arbitration_id == 0x581 and m.data[1:3] == bytes([0x41, 0x60]))
+
+
+def test_a_second_master_is_not_faulted_by_the_first_ones_old_heartbeat():
+    """A standalone rig serves one run, then another. CiA 301: the heartbeat consumer is armed by the
+    first heartbeat after it is (re)configured, and NMT reset communication reconfigures it. The
+    second master's first heartbeat comes two SYNCs after its enable, well within the consumer time
+    (200 ms); the first master's last heartbeat is older than that and must not count against it."""
+    channel = f"hbtwice-{uuid.uuid4().hex[:8]}"
+    rig_bus, ctrl = (can.Bus(interface="virtual", channel=channel) for _ in range(2))
+    setup = RigSetup(
+        plant="sea", rate_hz=100.0, seed=0, rig=RigParams(heartbeat_timeout_syncs=20), plant_params=SeaParams()
+    )
+    service = RigService(rig_bus, canrig_node(setup))
+    stop = threading.Event()
+    server = threading.Thread(target=service.serve, args=(stop, 0.05), name="rig", daemon=True)
+    server.start()
+    try:
+        service.start()
+        _run_once(ctrl, service.node, first_beat_after=0)
+        ctrl.send(TX.controlword(1, int(Controlword.shutdown), 0))
+        ctrl.send(TX.nmt(NMT.enter_pre_operational))
+        time.sleep(0.4)  # the first master's last heartbeat ages past the 200 ms consumer time
+        _run_once(ctrl, service.node, first_beat_after=2)
+        assert service.node.faults == [] and service.node.drives[1].enabled
+    finally:
+        stop.set()
+        server.join(10)
+        rig_bus.shutdown()
+        ctrl.shutdown()
