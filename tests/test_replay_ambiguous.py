@@ -4,11 +4,13 @@ reading it took, DIVERGED only when no reading matches, AMBIGUOUS (exit 3) when 
 that it could not try.
 
 The traces are built deterministically from the real-time golden run (1 kHz, its drive delaying 1 %
-of the encoder frames past their deadline: some 25 held ticks), as a bus logger on a shared bus writes
+of the encoder frames past their deadline: 27 held ticks), as a bus logger on a shared bus writes
 them: in reception order, without direction marks, the late feedback of each held tick received
 *before* its held command and stamped within a twentieth of a period before the latest start — as
 near the deadline as a logger's clock cannot tell apart (candump's ``.log``, and the ``.asc`` that
-``python -m can.logger`` writes through python-can's :class:`can.ASCWriter`).
+``python -m can.logger`` writes through python-can's :class:`can.ASCWriter`). One held tick (1878)
+had its SYNC go out two periods late, after its own latest start; its feedback is stamped after that
+SYNC (a drive answers the SYNC), so its time stamp says late, and it is not undecidable.
 """
 
 from __future__ import annotations
@@ -70,6 +72,17 @@ def _base(frames: list[list]) -> float:
     return base
 
 
+def _late_syncs(frames: list[list]) -> int:
+    """Held ticks whose SYNC itself went out after the tick's latest start (a stall): their feedback,
+    after the SYNC, is late by its time stamp, not undecidable."""
+    base = _base(frames)
+    return sum(
+        1
+        for k, cmd, _ in _held(frames)
+        if frames[max(j for j in range(cmd) if frames[j][1].startswith("080#"))][0] > base + (k + 1.5) * P
+    )
+
+
 def bus_log(path: Path, moved: int | None = None) -> Path:
     """The golden run as a logger on the bus wrote it, the late feedback of the first *moved* held
     ticks (all: ``None``) stamped 0.05 periods before the tick's latest start."""
@@ -80,7 +93,10 @@ def bus_log(path: Path, moved: int | None = None) -> Path:
     assert 10 <= len(held) <= engine.MAX_RETRIES, f"the golden run's held ticks: {len(held)}"
     base = _base(frames)
     for k, cmd, fb in held[:moved]:
-        frames[fb][0] = min(base + (k + 1.5) * P - 0.05 * P, frames[cmd][0] - 1e-6)
+        # never before the tick's own SYNC, which a drive answers: a tick whose SYNC itself went out
+        # after its latest start (a stall; tick 1878 of this golden) has its feedback after the SYNC
+        sync = max(j for j in range(cmd) if frames[j][1].startswith("080#"))
+        frames[fb][0] = max(frames[sync][0] + 1e-6, min(base + (k + 1.5) * P - 0.05 * P, frames[cmd][0] - 1e-6))
     frames.sort(key=lambda f: f[0])  # reception order
     if path.suffix == ".asc":
         with can.ASCWriter(str(path)) as w:
@@ -96,30 +112,23 @@ def bus_log(path: Path, moved: int | None = None) -> Path:
     return path
 
 
-#: Known failure, left visible: since the goldens were recorded again (the bring-up writes the
-#: RPDO deadline 0x1400:05), the real-time golden has 27 held ticks, and tick 1878's feedback came
-#: within its own tick, after its held command; stamped 1 µs before that command, the replay takes
-#: it as on time without counting it undecidable and reports DIVERGED at tick 1878 for an unchanged
-#: controller. The replay still cries wolf on such a trace (issue 23 stays open on this point).
-CRIES_WOLF = pytest.mark.xfail(strict=True, reason="tick 1878 of the re-recorded real-time golden: see CRIES_WOLF")
-
-
-@CRIES_WOLF
 @pytest.mark.parametrize("suffix", [".log", ".asc"])
 def test_feedback_near_the_deadline_replays_identical_with_the_reading_taken(tmp_path, suffix):
     report = replay_trace(bus_log(tmp_path / f"bus{suffix}"), GOLDEN / "config.toml")
     assert report.identical and report.exit_code == 0, format_report(report)
     (tried,) = [a for a in report.assumed if "more replays tried" in a]
-    n = len(_held([list(f) for f in _frames()]))
+    frames = [list(f) for f in _frames()]
+    n = len(_held(frames)) - _late_syncs(frames)
+    assert _late_syncs(frames) == 1  # tick 1878
     assert tried.startswith(f"{n} more replays tried the other reading of ambiguous ticks; kept tick "), tried
 
 
-@CRIES_WOLF
 def test_readings_left_untried_are_ambiguous_not_diverged(tmp_path, monkeypatch):
     """With a budget of 4 replays, all but 4 of the undecidable ticks keep the reading the time stamps
     suggest: the replay cannot say the controller changed, and says what the trace lacks."""
+    log = bus_log(tmp_path / "bus.log")
     monkeypatch.setattr(engine, "MAX_RETRIES", 4)
-    report = replay_trace(bus_log(tmp_path / "bus.log"), GOLDEN / "config.toml")
+    report = replay_trace(log, GOLDEN / "config.toml")
     assert report.exit_code == 3 and report.result == "ambiguous" and report.ambiguous_at is not None
     assert report.divergences and report.divergences[0].expected_tick == report.ambiguous_at
     text = format_report(report)
