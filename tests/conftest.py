@@ -85,6 +85,7 @@ SOCKETCAN_FILES = "test_socketcan_*.py"
 #: silently leave the serial run).
 REALTIME: dict[str, tuple[str, ...] | None] = {
     "test_hardware_path.py": None,
+    "test_hil_repeat.py": ("test_repeat_runs_one_after_another_against_one_rig",),
     "test_kill.py": None,
     "test_replay_hil.py": None,
     "test_replay_realtime.py": None,

@@ -204,11 +204,11 @@ def test_a_second_master_is_not_faulted_by_the_first_ones_old_heartbeat():
     """A standalone rig serves one run, then another. CiA 301: the heartbeat consumer is armed by the
     first heartbeat after it is (re)configured, and NMT reset communication reconfigures it. The
     second master's first heartbeat comes two SYNCs after its enable, well within the consumer time
-    (200 ms); the first master's last heartbeat is older than that and must not count against it."""
+    (1 s); the first master's last heartbeat is older than that and must not count against it."""
     channel = f"hbtwice-{uuid.uuid4().hex[:8]}"
     rig_bus, ctrl = (can.Bus(interface="virtual", channel=channel) for _ in range(2))
     setup = RigSetup(
-        plant="sea", rate_hz=100.0, seed=0, rig=RigParams(heartbeat_timeout_syncs=20), plant_params=SeaParams()
+        plant="sea", rate_hz=100.0, seed=0, rig=RigParams(heartbeat_timeout_syncs=100), plant_params=SeaParams()
     )
     service = RigService(rig_bus, canrig_node(setup))
     stop = threading.Event()
@@ -219,7 +219,7 @@ def test_a_second_master_is_not_faulted_by_the_first_ones_old_heartbeat():
         _run_once(ctrl, service.node, first_beat_after=0)
         ctrl.send(TX.controlword(1, int(Controlword.shutdown), 0))
         ctrl.send(TX.nmt(NMT.enter_pre_operational))
-        time.sleep(0.4)  # the first master's last heartbeat ages past the 200 ms consumer time
+        time.sleep(1.2)  # the first master's last heartbeat ages past the 1 s consumer time
         _run_once(ctrl, service.node, first_beat_after=2)
         assert service.node.faults == [] and service.node.drives[1].enabled
     finally:

@@ -8,8 +8,12 @@ run ``canrig run --rig none --mode realtime`` against it (:func:`canrig.tools.me
 then the same experiment in lockstep with the rig in-process, and
 print settling time and residual vibration of both, the deadline misses and the lateness. With
 ``--kill`` it also kills the controller (SIGKILL) mid-run and prints the rig's
-``periods_to_zero_torque``. Every process it starts is stopped by its PID. Timing depends on the
-load of the machine: read the deadline misses before the figures.
+``periods_to_zero_torque``. With ``--repeat N`` it instead runs the real-time experiment N times
+against one standalone rig (as a user runs one controller after another against a drive that
+stays on), and prints per run whether it completed or which fault ended it, and where in the run
+its deadline misses fall (``loop.misses_by_window``). Every process it starts is stopped by its
+PID. Timing depends on the load of the machine: read the deadline misses before the figures, and
+``python -m canrig.tools.stallprobe`` beside them.
 """
 
 from __future__ import annotations
@@ -61,9 +65,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", default="3", help="experiment length (s)")
     p.add_argument("--kill", action="store_true", help="also kill the controller mid-run (SIGKILL)")
     p.add_argument("--out", type=Path, help="keep the run folders here (default: a temporary folder)")
+    p.add_argument(
+        "--repeat",
+        type=int,
+        default=0,
+        metavar="N",
+        help="run the real-time experiment N times against one standalone rig, per rate and profile "
+        "(no lockstep, no kill): completed or fault, and where the deadline misses fall",
+    )
     args = p.parse_args(argv)
+    if args.repeat < 0:
+        p.error(f"--repeat {args.repeat}: must be 0 (off) or a number of runs")
     root = args.out or Path(tempfile.mkdtemp(prefix="canrig-hil-"))
     print(f"run folders under {root}")
+    if args.repeat:
+        return _repeat(root, args.rates.split(","), args.profiles.split(","), args.duration, args.repeat)
     dur = float(args.duration)
     for rate in args.rates.split(","):
         for profile in args.profiles.split(","):
@@ -81,6 +97,38 @@ def main(argv: list[str] | None = None) -> int:
             )
             if args.kill:
                 _kill(root / f"kill-{profile}-{rate}", rate, profile)
+    return 0
+
+
+def _repeat(root: Path, rates: list[str], profiles: list[str], duration: str, n: int) -> int:
+    """*n* real-time runs per rate and profile against one standalone rig each (module docstring)."""
+    for rate in rates:
+        for profile in profiles:
+            folder = root / f"repeat-{profile}-{rate}"
+            completed = 0
+            with StandaloneRig(folder, sched_fifo=_FIFO) as rig:
+                for i in range(1, n + 1):
+                    out = folder / f"run-{i:02d}"
+                    argv = ["run", "--rig", "none", "--mode", "realtime", "--rate", rate, "--profile", profile]
+                    done = _canrig(*argv, "--duration", duration, "-i", "remote", "-c", rig.url, "--out", str(out))
+                    try:
+                        m = json.loads((out / "metrics.json").read_text())
+                    except (OSError, ValueError):
+                        tail = (done.stderr.strip().splitlines() or ["no output"])[-1]
+                        print(f"{rate:>5} Hz {profile:<7} run {i:2d}: no metrics.json (exit {done.returncode}: {tail})")
+                        continue
+                    faults = m.get("faults") or []
+                    loop = m.get("loop") or {}
+                    completed += not faults
+                    ended = "completed" if not faults else f"{faults[0]['reason']} at tick {faults[0].get('tick')}"
+                    detail = f" ({faults[0]['detail']})" if faults and faults[0].get("detail") else ""
+                    print(
+                        f"{rate:>5} Hz {profile:<7} run {i:2d}: {ended}{detail}; misses {m.get('deadline_misses')} "
+                        f"by window {loop.get('misses_by_window') or {}}, largest SYNC gap "
+                        f"{loop.get('largest_sync_gap_us')} µs at tick {loop.get('largest_sync_gap_tick')}",
+                        flush=True,
+                    )
+            print(f"{rate:>5} Hz {profile:<7} {completed} of {n} runs completed", flush=True)
     return 0
 
 
