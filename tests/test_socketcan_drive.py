@@ -115,13 +115,6 @@ def test_monitor_decodes_every_frame_of_a_run(tmp_path, vcan):
     assert "node 1: q" in out
 
 
-@pytest.mark.skipif(
-    os.environ.get("CANRIG_VM_EMULATED") == "1",
-    reason="canopen's default state-switch timeouts (0.3-0.4 s) assume a CPU at full speed; under QEMU's "
-    "software emulation (no KVM) Python runs ~50x slower and the library's own waits run out (seen in "
-    "the VM: the test killed after 1155 s, and failed in another run); it runs natively or with --kvm, "
-    "and tests/test_stock_master.py runs the same bring-up over python-can-remote on every machine",
-)
 def test_base_node_402_with_its_defaults_on_vcan0(tmp_path, vcan):
     """canopen's BaseNode402 with its library defaults takes a flagless rig on vcan0 from boot-up to
     OPERATION ENABLED in cyclic synchronous torque and turns the motor (tests/test_stock_master.py)."""
@@ -136,7 +129,10 @@ def test_base_node_402_with_its_defaults_on_vcan0(tmp_path, vcan):
         preexec_fn=sigint_default,
     )
     try:
-        drive_to_operation_enabled_and_turn(net)
+        # the rig's start-up (imports) takes ~50x longer under QEMU's software emulation: only
+        # that wait is widened; canopen's state-switch timeouts stay the library's
+        emulated = os.environ.get("CANRIG_VM_EMULATED") == "1"
+        drive_to_operation_enabled_and_turn(net, boot_timeout_s=900.0 if emulated else 60.0)
     finally:
         if rig.poll() is None:
             rig.send_signal(signal.SIGINT)

@@ -25,10 +25,12 @@ from canrig.dbc.drive_od import EDS_PATH
 RIG = [sys.executable, "-m", "canrig.tools.cli.main", "rig"]
 
 
-def drive_to_operation_enabled_and_turn(net: canopen.Network) -> None:
+def drive_to_operation_enabled_and_turn(net: canopen.Network, boot_timeout_s: float = 60.0) -> None:
+    """*boot_timeout_s*: how long the rig process may take to start (its imports); every wait after
+    that is the library's default or the test's own, whatever the machine."""
     node = BaseNode402(1, str(EDS_PATH))
     net.add_node(node)
-    node.nmt.wait_for_bootup(60)  # the drive announces itself when it starts
+    node.nmt.wait_for_bootup(boot_timeout_s)  # the drive announces itself when it starts
     node.nmt.wait_for_heartbeat(5)  # and beats on its own timer, no SYNC running
     assert node.nmt.state == "PRE-OPERATIONAL"
     node.setup_402_state_machine()  # reads the drive's PDO mappings
