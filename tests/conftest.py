@@ -89,6 +89,7 @@ REALTIME: dict[str, tuple[str, ...] | None] = {
     "test_kill.py": None,
     "test_replay_hil.py": None,
     "test_replay_realtime.py": None,
+    "test_replaycheck.py": ("test_one_run_replays_unchanged_and_diverges_changed",),
     "test_stall_blame.py": None,
     "test_monitor.py": ("test_monitor_against_a_real_time_run_over_the_remote_bus",),
     "test_packaging.py": ("test_realtime_run_with_rig_process_from_a_folder_with_its_own_packages",),

@@ -15,8 +15,21 @@ import sys
 
 def test_repeat_runs_one_after_another_against_one_rig(tmp_path):
     res = subprocess.run(
-        [sys.executable, "-m", "canrig.tools.bench.hil", "--repeat", "3", "--rates", "250", "--profiles", "canrig"]
-        + ["--duration", "0.5", "--out", str(tmp_path)],
+        [
+            sys.executable,
+            "-m",
+            "canrig.tools.bench.hil",
+            "--repeat",
+            "3",
+            "--rates",
+            "250",
+            "--profiles",
+            "canrig",
+            "--duration",
+            "0.5",
+            "--out",
+            str(tmp_path),
+        ],
         capture_output=True,
         text=True,
         timeout=600,
