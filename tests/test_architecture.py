@@ -98,7 +98,7 @@ TOOLS_LAYERS: dict[str, set[str]] = {
     "replay": {"bus", "run", "trace"},
     "sweep": {"bus", "run", "trace"},
     "monitor": {"bus", "run", "trace", "replay"},
-    "bench": {"bus", "run", "trace", "sweep", "measure"},
+    "bench": {"bus", "run", "trace", "sweep", "measure", "replay"},
     "report": {"bus", "run", "trace", "identify", "sweep"},
     "compare": {"bus", "run", "trace", "sweep"},
     "scaffold": {"bus", "run", "trace", "replay"},

@@ -1,4 +1,4 @@
-"""``python -m canrig.tools.measure.replaycheck``: a HIL run recorded by can.logger, replayed with
+"""``python -m canrig.tools.bench.replaycheck``: a HIL run recorded by can.logger, replayed with
 the run's configuration and with a 1 % gain change (docs/replay.md)."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ def test_one_run_replays_unchanged_and_diverges_changed(tmp_path):
         [
             sys.executable,
             "-m",
-            "canrig.tools.measure.replaycheck",
+            "canrig.tools.bench.replaycheck",
             "--runs",
             "1",
             "--rate",
@@ -37,6 +37,6 @@ def test_one_run_replays_unchanged_and_diverges_changed(tmp_path):
 def test_bad_counts_are_refused():
     for flag, value, want in (("--runs", "0", "at least 1"), ("--hogs", "-1", "0 or more")):
         res = subprocess.run(
-            [sys.executable, "-m", "canrig.tools.measure.replaycheck", flag, value], capture_output=True, text=True
+            [sys.executable, "-m", "canrig.tools.bench.replaycheck", flag, value], capture_output=True, text=True
         )
         assert res.returncode == 2 and f"{flag} {value}: must be {want}" in res.stderr

@@ -1,4 +1,4 @@
-"""``python -m canrig.tools.measure.replaycheck``: does the replay cry wolf on another logger's trace?
+"""``python -m canrig.tools.bench.replaycheck``: does the replay cry wolf on another logger's trace?
 
 Runs the hardware-in-the-loop bench (:func:`canrig.tools.measure.hil.hil_run`: a bus server, a
 flagless standalone rig, ``python -m can.logger`` recording the bus, ``canrig run --rig none
@@ -70,7 +70,7 @@ def check_run(out: Path, rate_hz: float, duration_s: float, factor: float = 1.01
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m canrig.tools.measure.replaycheck", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m canrig.tools.bench.replaycheck", description=__doc__.split("\n\n")[0])
     p.add_argument("--runs", type=int, default=10, help="HIL runs (default %(default)s)")
     p.add_argument("--rate", type=float, default=500.0, help="control rate in Hz (default %(default)g)")
     p.add_argument("--duration", type=float, default=3.0, help="each run's length in s (default %(default)g)")
