@@ -166,9 +166,12 @@ def test_a_run_that_faults_on_overrun_replays_the_same_safe_stop(tmp_path):
 
 def test_a_start_up_watchdog_fault_with_rig_none_replays(tmp_path):
     # --rig none on a bus where nothing answers: NMT reset-communication, then the boot-up watchdog
+    # (1 s instead of the default's 10 s: what is tested is the order of the frames, not the wait)
+    cfg = tmp_path / "boot.toml"
+    cfg.write_text("[controller]\nbootup_timeout_s = 1.0\n")
     outcome = session.run(
         resolve(
-            None,
+            cfg,
             {
                 "mode": "realtime",
                 "rig": "none",

@@ -209,7 +209,7 @@ RATIO_TARGET = {"sea_rise_fir": 2.0, "arm2_atan": 2.5}
 def measure(quick: bool = False) -> dict[str, Any]:
     """Run (a), (b), (c); returns seconds-per-tick figures per clock, the digests and the firmware
     step per law."""
-    repeat = 3 if quick else 7
+    repeat = 2 if quick else 7
     ticks = 1000 if quick else 3000
     out: dict[str, Any] = {"raw_bus": {}, "lockstep": {}, "breakdown": {}, "firmware": {}, "digest": {}}
     seqs: dict[tuple[str, str], list] = {}

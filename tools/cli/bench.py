@@ -35,7 +35,7 @@ medians and quartiles of its share of the tick, its own code's share, the writer
 the in-process one, and the digest check.
 Prints tables; --json FILE writes the numbers (lockstep_ticks_per_s, raw_bus_ticks_per_s,
 firmware_step_us, codec_speedup, bus_load_pct, ...). Nothing is asserted: the numbers move with
-the load on the machine. --quick takes about 10 s, the full bench about a minute.
+the load on the machine. --quick takes about 15 s, the full bench about a minute.
 """
 
 
