@@ -13,23 +13,13 @@ import subprocess
 import sys
 
 
+#: a short run at a rate any machine keeps
+ARGS = ["--repeat", "3", "--rates", "250", "--profiles", "canrig", "--duration", "0.5"]
+
+
 def test_repeat_runs_one_after_another_against_one_rig(tmp_path):
     res = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "canrig.tools.bench.hil",
-            "--repeat",
-            "3",
-            "--rates",
-            "250",
-            "--profiles",
-            "canrig",
-            "--duration",
-            "0.5",
-            "--out",
-            str(tmp_path),
-        ],
+        [sys.executable, "-m", "canrig.tools.bench.hil", *ARGS, "--out", str(tmp_path)],
         capture_output=True,
         text=True,
         timeout=600,

@@ -8,21 +8,13 @@ import subprocess
 import sys
 
 
+#: a short run at a rate any machine keeps
+ARGS = ["--runs", "1", "--rate", "250", "--duration", "0.5"]
+
+
 def test_one_run_replays_unchanged_and_diverges_changed(tmp_path):
     res = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "canrig.tools.bench.replaycheck",
-            "--runs",
-            "1",
-            "--rate",
-            "250",
-            "--duration",
-            "0.5",
-            "--out",
-            str(tmp_path),
-        ],
+        [sys.executable, "-m", "canrig.tools.bench.replaycheck", *ARGS, "--out", str(tmp_path)],
         capture_output=True,
         text=True,
         timeout=600,
