@@ -12,7 +12,6 @@ import re
 import subprocess
 import sys
 
-
 #: a short run at a rate any machine keeps
 ARGS = ["--repeat", "3", "--rates", "250", "--profiles", "canrig", "--duration", "0.5"]
 

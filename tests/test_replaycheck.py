@@ -7,7 +7,6 @@ import re
 import subprocess
 import sys
 
-
 #: a short run at a rate any machine keeps
 ARGS = ["--runs", "1", "--rate", "250", "--duration", "0.5"]
 
