@@ -21,6 +21,7 @@ from canrig.rig_sim.drive import Drive
 from canrig.rig_sim.heartbeat import HeartbeatTimer
 from canrig.rig_sim.objects import BusTiming, power_on
 from canrig.rig_sim.od import DriveDictionary
+from canrig.rig_sim.state import RigState
 
 __all__ = ["NmtSlave"]
 
@@ -34,6 +35,7 @@ class NmtSlave:
     frames: Any
     timing: BusTiming
     nmt_state: NmtState
+    state: RigState
     heartbeats: HeartbeatTimer
     error_register: dict[int, int]
     rejected: Any

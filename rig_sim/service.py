@@ -128,6 +128,7 @@ class RigService:
         armed = False  # armed by the first SYNC while a drive is enabled (CiA 301)
         operational = node.nmt_state is NmtState.operational
         last_beat: float | None = None  # the heartbeat consumer is armed by the first heartbeat
+        expired = False
         sync_id = get_codec()["SYNC"].frame_id
         beat_id = get_codec()["HEARTBEAT_CONTROLLER"].frame_id
         node.use_wall_clock(wall_clock)
@@ -154,10 +155,13 @@ class RigService:
                     self._send_all(node.sync_lost(now - last_sync))
                 armed = False
             if last_beat is not None and not node.timing.lockstep:
+                since = now - last_beat
                 for n, ms in node.timing.consumer_ms.items():
-                    if ms and now - last_beat > ms / 1000.0 and node.drives[n].enabled:
-                        self._send_all(node.heartbeat_lost(n, now - last_beat))
-                        last_beat = None  # CiA 301: the event once; the next heartbeat re-arms it
+                    if ms and since > ms / 1000.0 and node.drives[n].enabled:
+                        self._send_all(node.heartbeat_lost(n, since))
+                        expired = True
+                if expired:
+                    last_beat, expired = None, False  # CiA 301: the event once; the next heartbeat re-arms it
             if msg is None:
                 continue
             is_sync = msg.arbitration_id == sync_id and not msg.is_extended_id
