@@ -19,6 +19,7 @@ import venv
 from pathlib import Path
 
 PACKAGE = Path(__file__).parent / "data" / "plugin_package"
+EXAMPLES = Path(__file__).parent.parent / "examples"
 
 
 def test_pip_installed_package_registers_a_law_a_reference_and_a_plant(tmp_path):
@@ -33,6 +34,8 @@ def test_pip_installed_package_registers_a_law_a_reference_and_a_plant(tmp_path)
     Path(site, "canrig_parent_env.pth").write_text(f"import site; site.addsitedir({parent!r})\n")
     src = tmp_path / "pkg"
     shutil.copytree(PACKAGE, src, ignore=shutil.ignore_patterns("__pycache__", "build", "*.egg-info"))
+    # its plant is canrig's own example, as a user would package it
+    shutil.copyfile(EXAMPLES / "pendulum.py", src / "canrig_demo_plugins" / "plants.py")
     pip = subprocess.run(
         [sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "--no-build-isolation",
          "--no-index", "--quiet", str(src)],
