@@ -69,13 +69,23 @@ def check_run(out: Path, rate_hz: float, duration_s: float, factor: float = 1.01
     }
 
 
+def _description() -> str:
+    """The module docstring without its command name, for ``--help``."""
+    text = (__doc__ or "").split(": ", 1)[1]
+    return text[:1].upper() + text[1:]
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m canrig.tools.bench.replaycheck", description=__doc__.split("\n\n")[0])
-    p.add_argument("--runs", type=int, default=10, help="HIL runs (default %(default)s)")
-    p.add_argument("--rate", type=float, default=500.0, help="control rate in Hz (default %(default)g)")
-    p.add_argument("--duration", type=float, default=3.0, help="each run's length in s (default %(default)g)")
-    p.add_argument("--hogs", type=int, default=0, help="CPU-burning processes beside the runs (default 0)")
-    p.add_argument("--out", type=Path, help="keep the run folders here (default: a temporary folder)")
+    p = argparse.ArgumentParser(
+        prog="python -m canrig.tools.bench.replaycheck",
+        description=_description(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--runs", type=int, default=10, metavar="N", help="HIL runs (default %(default)s)")
+    p.add_argument("--rate", type=float, default=500.0, metavar="HZ", help="control rate (default %(default)g Hz)")
+    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="each run's length (default %(default)g s)")
+    p.add_argument("--hogs", type=int, default=0, metavar="N", help="CPU-burning processes beside the runs (default 0)")
+    p.add_argument("--out", type=Path, metavar="DIR", help="keep the run folders here (default: a temporary folder)")
     args = p.parse_args(argv)
     for name in ("runs", "hogs"):
         if getattr(args, name) < (1 if name == "runs" else 0):
