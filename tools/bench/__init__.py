@@ -1,4 +1,4 @@
-"""``canrig bench``: measurements of the codec, the bus and (later) the closed loop.
+"""``canrig bench``: measurements of the codec, the bus, the closed loop and the recorder.
 
 Each section is a module with ``measure``, ``to_json`` and ``table``; :func:`run_bench` runs them
 in order and merges their JSON: (d) :mod:`canrig.tools.bench.codec` (cantools against canrig's codec, per
