@@ -32,7 +32,7 @@ class BackwardDifference:
             raise ValueError(f"period_s = {period_s}: must be > 0")
         self.n = n
         self._inv_t = 1.0 / period_s
-        self._prev: list[float] | None = None
+        self._prev: tuple[float, ...] | None = None
         self.velocity: list[float] = [0.0] * n
 
     def reset(self) -> None:
@@ -40,7 +40,7 @@ class BackwardDifference:
         self._prev = None
         self.velocity = [0.0] * self.n
 
-    def update(self, positions: list[float], elapsed_periods: int = 1) -> list[float]:
+    def update(self, positions: Sequence[float], elapsed_periods: int = 1) -> list[float]:
         """Feed positions (rad) of this tick; returns the velocities (rad/s).
 
         :param elapsed_periods: periods since the previous sample (more than 1 after a skipped
@@ -52,7 +52,7 @@ class BackwardDifference:
         else:
             inv = self._inv_t / elapsed_periods
             self.velocity = [(p - q) * inv for p, q in zip(positions, prev)]
-        self._prev = list(positions)
+        self._prev = positions if type(positions) is tuple else tuple(positions)  # kept, never changed
         return self.velocity
 
 

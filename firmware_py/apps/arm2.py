@@ -273,15 +273,15 @@ class Arm2App(App):
         }
 
     def tick(self, k: int, t_s: float, feedback: dict[int, tuple[Value, ...]]) -> tuple[list[float], tuple[float, ...]]:
-        q = [a.peek(int(feedback[n][JOINT_POSITION])) for a, n in zip(self.angles, self.node_ids)]
-        elapsed = self.plausibility.check(k, tuple(q), ("joint 1", "joint 2"))
+        q = tuple([a.peek(int(feedback[n][JOINT_POSITION])) for a, n in zip(self.angles, self.node_ids)])
+        elapsed = self.plausibility.check(k, q, ("joint 1", "joint 2"))
         for a in self.angles:
             a.commit()
-        self.plausibility.accept(k, tuple(q))
+        self.plausibility.accept(k, q)
         q_dot = self.estimator.update(q, elapsed)
         qd, qd_dot, qd_ddot = self.reference(t_s)
         e = [qd[0] - q[0], qd[1] - q[1]]
-        x = ArmInput(t_s, tuple(q), tuple(q_dot), tuple(qd), tuple(qd_dot), tuple(qd_ddot))
+        x = ArmInput(t_s, q, tuple(q_dot), tuple(qd), tuple(qd_dot), tuple(qd_ddot))
         law = self.law
         demand = law.vector(k, x)
         cmd = [lim(d) for lim, d in zip(self.limiters, demand)]

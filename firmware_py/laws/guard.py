@@ -85,12 +85,14 @@ class LawGuard:
         except Exception as exc:
             raise self._fail(k, f"update() raised {type(exc).__name__}: {exc}") from exc
         try:
-            values: list[float] | None = [float(t) for t in taus]
+            values: list[float] | None = list(map(float, taus))
         except (TypeError, ValueError):  # not iterable, or an entry that is not a number
             values = None
         if values is None or len(values) != self.n:
             raise self._fail(k, f"update() returned {taus!r}, not {self.n} torques in Nm (one per joint)")
-        for i, v in enumerate(values):
-            if not math.isfinite(v):
-                raise self._fail(k, f"update() returned {v} for joint {i + 1} (not finite)")
+        total = sum(values)
+        if total - total != 0.0:  # a NaN or an infinity among them (or finite ones summing past the range)
+            for i, v in enumerate(values):
+                if not math.isfinite(v):
+                    raise self._fail(k, f"update() returned {v} for joint {i + 1} (not finite)")
         return values

@@ -45,8 +45,7 @@ class _Bounded:
 
     def update(self, x: ArmInput) -> Sequence[float]:
         q, qd = x.q_rad, x.qd_rad
-        xi = self.filter.update([qd[i] - q[i] for i in range(len(q))])
-        self._xi = xi
+        xi = self._xi = self.filter.update([a - b for a, b in zip(qd, q)])
         return self.law.update(q, qd, x.qd_dot_rad_s, x.qd_ddot_rad_s2, xi)
 
     def log_row(self) -> tuple[float, ...]:
