@@ -328,8 +328,7 @@ class RigNode(NmtSlave, DriveFaults):
         out: list[can.Message] = []
         if cw_at is not None:
             out = self._on_controlword(node, int(values[cw_at]))
-        self.pdo_errors.passed(node, "dlc")
-        self.pdo_errors.passed(node, "crc")
+        self.pdo_errors.passed(node, "dlc", "crc")
         if torque_at is not None:
             if counter_at is not None and int(values[counter_at]) != self.state.last_counter:
                 # answers an older SYNC: it arrived after the next SYNC went out

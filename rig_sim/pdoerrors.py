@@ -43,12 +43,14 @@ class PdoErrors:
         burst.add(kind)
         return KINDS[kind][1]
 
-    def passed(self, node: int, kind: str | None = None) -> None:
-        """A PDO of *node* passed check *kind* (``None``: every check): its burst is over."""
-        if kind is None:
-            self._in_burst[node].clear()
-        else:
-            self._in_burst[node].discard(kind)
+    def passed(self, node: int, *kinds: str) -> None:
+        """A PDO of *node* passed the checks *kinds* (none named: every check): their bursts are over."""
+        burst = self._in_burst[node]
+        if burst:  # empty but after a drop (every PDO received asks this)
+            if kinds:
+                burst.difference_update(kinds)
+            else:
+                burst.clear()
 
     def value(self, node: int, subindex: int) -> int:
         """Object 0x2F30:*subindex* of *node*."""
