@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 import time
 import uuid
+from collections.abc import Callable
 
 import can
 import pytest
@@ -39,6 +40,14 @@ def _sdo_write_u8(node: RigNode, index: int, subindex: int, value: int) -> None:
     )
     (answer,) = node.handle(request)
     assert answer.arbitration_id == 0x581 and answer.data[:4] == bytes([0x60, index & 0xFF, index >> 8, subindex])
+
+
+def _start_and_enable(send: Callable[[can.Message], object]) -> None:
+    """NMT start, then drive 1's CiA 402 enable sequence, through *send* (a node's ``handle`` or a
+    bus's ``send``)."""
+    send(TX.nmt(NMT.start))
+    for cw in (Controlword.shutdown, Controlword.switch_on, Controlword.enable_operation):
+        send(TX.controlword(1, int(cw), 0))
 
 
 def _enabled(timeout_syncs: int) -> RigNode:
@@ -107,9 +116,7 @@ def test_heartbeat_consumer_off_never_faults():
         )
     )
     node.boot()
-    node.handle(TX.nmt(NMT.start))
-    for cw in (Controlword.shutdown, Controlword.switch_on, Controlword.enable_operation):
-        node.handle(TX.controlword(1, int(cw), 0))
+    _start_and_enable(node.handle)
     for k in range(1000):
         node.handle(TX.sync(sync_counter(k)))
         node.handle(TX.torque(1, 0.5, sync_counter(k)))
@@ -142,9 +149,7 @@ def test_sync_loss_is_detected_under_steady_non_sync_traffic():
     traffic = threading.Thread(target=chatter, name="chatter", daemon=True)
     try:
         service.start()
-        ctrl.send(TX.nmt(NMT.start))
-        for cw in (Controlword.shutdown, Controlword.switch_on, Controlword.enable_operation):
-            ctrl.send(TX.controlword(1, int(cw), 0))
+        _start_and_enable(ctrl.send)
         for k in range(5):
             ctrl.send(TX.sync(sync_counter(k)))
             ctrl.send(TX.torque(1, 0.0, sync_counter(k)))
@@ -188,9 +193,7 @@ def _run_once(ctrl: can.BusABC, node: RigNode, first_beat_after: int) -> None:
     ctrl.send(TX.nmt(NMT.reset_communication))
     _wait_for(ctrl, lambda m: m.arbitration_id == 0x701 and m.data[:1] == b"\x00")  # its boot-up
     store_profile(node)
-    ctrl.send(TX.nmt(NMT.start))
-    for cw in (Controlword.shutdown, Controlword.switch_on, Controlword.enable_operation):
-        ctrl.send(TX.controlword(1, int(cw), 0))
+    _start_and_enable(ctrl.send)
     for k in range(5):
         ctrl.send(TX.sync(sync_counter(k)))
         ctrl.send(TX.torque(1, 0.0, sync_counter(k)))

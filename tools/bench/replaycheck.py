@@ -87,9 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--hogs", type=int, default=0, metavar="N", help="CPU-burning processes beside the runs (default 0)")
     p.add_argument("--out", type=Path, metavar="DIR", help="keep the run folders here (default: a temporary folder)")
     args = p.parse_args(argv)
-    for name in ("runs", "hogs"):
-        if getattr(args, name) < (1 if name == "runs" else 0):
-            p.error(f"--{name} {getattr(args, name)}: must be {'at least 1' if name == 'runs' else '0 or more'}")
+    if args.runs < 1:
+        p.error(f"--runs {args.runs}: must be at least 1")
+    if args.hogs < 0:
+        p.error(f"--hogs {args.hogs}: must be 0 or more")
     root = args.out or Path(tempfile.mkdtemp(prefix="canrig-replaycheck-"))
     root.mkdir(parents=True, exist_ok=True)
     print(f"run folders under {root}", flush=True)
