@@ -251,7 +251,7 @@ class ControlLoop(StartupSequence):
         self._last_counter = counter
 
     def _feedback_complete(self) -> bool:
-        return len(self._feedback) == self.slots.nodes or bool(self.supervisor.faults)  # slots.complete(), inline
+        return self.slots.complete() or bool(self.supervisor.faults)
 
     def _complete_tick(self, k: int, have_feedback: bool) -> bool:
         """Run the application on this tick's feedback and send the commands.

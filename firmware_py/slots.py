@@ -35,8 +35,7 @@ class FeedbackSlots:
         self.expect_counter = 0
         #: this tick's feedback went into the application already
         self.consumed = False
-        #: how many nodes a complete tick has feedback from
-        self.nodes = len(node_ids)
+        self._nodes = len(node_ids)
 
     def begin(self, k: int, counter: int) -> None:
         """Tick *k* starts: its SYNC carries *counter*; the slots are empty."""
@@ -64,7 +63,7 @@ class FeedbackSlots:
 
     def complete(self) -> bool:
         """Every node's frame is in."""
-        return len(self.feedback) == self.nodes
+        return len(self.feedback) == self._nodes
 
     def missed(self) -> None:
         """The tick completed without some node's frame: without a counter, that frame is owed."""
