@@ -111,6 +111,8 @@ def test_the_guard_passes_good_torques_and_checks_log_rows():
 
     g = LawGuard(_Fixed((1, 2.5)), "my.py:Arm", 2)
     assert g.vector(0, None) == [1.0, 2.5] and g.log_columns == ("a", "b") and g.log_row() == (1.0, 2.0)
+    # finite torques whose sum overflows to inf are still finite torques (the limiter clamps them)
+    assert LawGuard(_Fixed((1e308, 1e308)), "my.py:Arm", 2).vector(0, None) == [1e308, 1e308]
     assert LawGuard(_Fixed(4), "s", 1).scalar(0, None) == 4.0
     with pytest.raises(LawError, match="returned 'x', not a torque in Nm"):
         LawGuard(_Fixed("x"), "s", 1).scalar(0, None)
