@@ -161,17 +161,20 @@ def _writers_of(pid):
     return found
 
 
-@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="one CPU: lockstep runs write their trace themselves")
-def test_a_lockstep_run_writes_through_a_writer_process_and_stops_it(tmp_path):
+def test_a_lockstep_run_asked_for_a_writer_process_writes_through_it_and_stops_it(tmp_path):
     from canrig.tools.cli.main import main
 
-    out = tmp_path / "run"
-    assert main(["run", "--duration", "0.5", "--out", str(out), "--quiet"]) == 0
+    out, own = tmp_path / "run", tmp_path / "own"
+    assert main(["run", "--duration", "0.5", "--out", str(out), "--quiet", "--trace-writer", "process"]) == 0
     m = json.loads((out / "metrics.json").read_text())
     assert m["trace"]["written_by"] == "writer process"
     frames = list(can.LogReader(str(out / "trace.log")))
     assert len(frames) == m["trace"]["frames"] and digest_frames(frames) == m["trace_digest"]
     assert _writers_of(os.getpid()) == []  # stopped and reaped
+    # by default the run writes its trace itself: the same bytes, no process
+    assert main(["run", "--duration", "0.5", "--out", str(own), "--quiet"]) == 0
+    assert json.loads((own / "metrics.json").read_text())["trace"]["written_by"] == "run"
+    assert (own / "trace.log").read_bytes() == (out / "trace.log").read_bytes()
 
 
 def _plain(seed, ticks, burst_every=0):

@@ -139,6 +139,13 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
         "or .log.gz/.asc.gz/.csv.gz (default DIR/trace.log)",
     )
     p.add_argument(
+        "--trace-writer",
+        choices=("run", "process"),
+        default="run",
+        help="who writes a lockstep trace: run (the run itself, default) or process (a writer process "
+        "beside it; the same bytes, measured slower on 2 CPUs: docs/performance.md)",
+    )
+    p.add_argument(
         "--force",
         action="store_true",
         default=None,
@@ -304,6 +311,6 @@ def _main(args: argparse.Namespace) -> int:
         args.out,
         args.quiet,
         args.trace,
-        RunOptions(relay=args.relay, cpus=args.cpus),
+        RunOptions(relay=args.relay, cpus=args.cpus, trace_writer=args.trace_writer),
         monitor=args.monitor,
     )

@@ -85,11 +85,15 @@ class RunOptions:
         into ``hops-*.bin`` in the run folder (``canrig hops``).
     :ivar cpus: CPU affinity per process (``controller``, ``rig``, ``server``), e.g.
         ``{"controller": (1,), "rig": (0,), "server": (0,)}``; empty: the scheduler decides.
+    :ivar trace_writer: who writes a lockstep run's trace file: ``run`` (the run itself, default)
+        or ``process`` (a writer process beside it, :mod:`canrig.tools.trace.writer`); the file is
+        byte for byte the same. A real-time run always writes it itself, in the waits between ticks.
     """
 
     relay: str = "hub"
     hops: bool = False
     cpus: dict[str, tuple[int, ...]] = field(default_factory=dict)
+    trace_writer: str = "run"
 
     def cpu_args(self, process: str) -> list[str]:
         return [a for c in self.cpus.get(process, ()) for a in ("--cpu", str(c))]
@@ -215,7 +219,12 @@ def _run(
         spec = _start_bus(resolved, children, out_dir, options)
         if monitor is not None:
             detach = monitor(spec)
-        recorder = TraceRecorder(trace_file, deferred=realtime, sim_period_s=None if realtime else run_p.period_s)
+        recorder = TraceRecorder(
+            trace_file,
+            deferred=realtime,
+            sim_period_s=None if realtime else run_p.period_s,
+            process=options.trace_writer == "process",
+        )
         if not realtime and run_p.rig == "inproc":  # the one lockstep wiring (tools/run/lockstep.py)
             with lockstep(
                 resolved,
