@@ -3,6 +3,7 @@ aliases stay): each runs through ``canrig`` and does its job."""
 
 from __future__ import annotations
 
+import ast
 import signal
 import subprocess
 import sys
@@ -67,3 +68,31 @@ def test_busserver_serves_until_sigterm():
     finally:
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(20) == 0
+
+
+def test_each_subcommand_is_defined_by_the_module_named_for_it():
+    """``canrig.tools.cli.main.SUBCOMMANDS`` maps each name to the module that registers it: a parser
+    of that module alone knows exactly that subcommand, and the whole parser knows them all."""
+    import argparse
+
+    from canrig.tools.cli.main import SUBCOMMANDS, build_parser
+
+    def names(parser):
+        return list(next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices)
+
+    assert names(build_parser()) == list(SUBCOMMANDS)
+    for command in SUBCOMMANDS:
+        assert names(build_parser(command)) == [command]
+
+
+def test_a_subcommand_imports_only_its_own_module():
+    code = (
+        "import sys; from canrig.tools.cli.main import main\n"
+        "try: main(['rig', '--help'])\n"
+        "except SystemExit: pass\n"
+        "print(sorted(m for m in sys.modules if m.startswith('canrig.tools.cli.')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    loaded = ast.literal_eval(out.strip().splitlines()[-1])
+    assert "canrig.tools.cli.rig" in loaded
+    assert not {"canrig.tools.cli.run", "canrig.tools.cli.sweep", "canrig.tools.cli.identify"} & set(loaded)
