@@ -113,6 +113,15 @@ REALTIME: dict[str, tuple[str, ...] | None] = {
 }
 
 
+def pytest_ignore_collect(collection_path, config):
+    """``-m realtime`` alone (`make test`'s serial part) collects only the files :data:`REALTIME`
+    names: the other files hold no wall-clock test, and importing them costs seconds."""
+    name = collection_path.name
+    if config.getoption("markexpr") == "realtime" and name.startswith("test_") and name.endswith(".py"):
+        return True if name not in REALTIME else None
+    return None
+
+
 def _mark_realtime(items) -> None:
     modules = {}
     for item in items:
