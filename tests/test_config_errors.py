@@ -5,8 +5,11 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+
+from canrig.tools.cli.main import main
 
 CASES = [
     ("unknown key", "[controller.rise]\nl1 = 5.0\ngamma = 1.0\n", 3, "unknown key controller.rise.gamma"),
@@ -67,19 +70,32 @@ CASES = [
 ]
 
 
+def _refused(err: str, out: Path, cfg: Path, line: int, message: str) -> None:
+    err = err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err
+    assert err.startswith(f"canrig: error: {cfg}:{line}: "), err
+    assert message in err, err
+    assert not (out / "metrics.json").exists()
+
+
 @pytest.mark.parametrize("name,text,line,message", CASES, ids=[c[0] for c in CASES])
-def test_refused_with_file_line_key_value_condition(tmp_path, name, text, line, message):
+def test_refused_with_file_line_key_value_condition(tmp_path, capsys, name, text, line, message):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text)
+    assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "out")]) == 2
+    _refused(capsys.readouterr().err, tmp_path / "out", cfg, line, message)
+
+
+def test_the_command_itself_refuses_in_one_line(tmp_path):
+    """The same through the installed entry point: the process's whole standard error is the line."""
+    _, text, line, message = CASES[0]
     cfg = tmp_path / "bad.toml"
     cfg.write_text(text)
     res = subprocess.run(
-        [sys.executable, "-m", "canrig.tools.cli.main", "run", "--config", str(cfg), "--out", str(tmp_path / "out")],
+        [str(Path(sys.executable).with_name("canrig")), "run", "--config", str(cfg), "--out", str(tmp_path / "out")],
         capture_output=True,
         text=True,
         timeout=60,
     )
     assert res.returncode == 2, res.stderr
-    err = res.stderr.strip()
-    assert err.count("\n") == 0 and "Traceback" not in err
-    assert err.startswith(f"canrig: error: {cfg}:{line}: "), err
-    assert message in err, err
-    assert not (tmp_path / "out" / "metrics.json").exists()
+    _refused(res.stderr, tmp_path / "out", cfg, line, message)
