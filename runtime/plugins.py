@@ -25,7 +25,7 @@ import importlib
 import importlib.util
 import sys
 from collections.abc import Iterable
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
 
 from canrig.runtime.errors import PluginError
@@ -33,9 +33,24 @@ from canrig.runtime.errors import PluginError
 __all__ = ["PluginError", "is_file_spec", "load", "names"]
 
 
+#: Entry points per (group, sys.path): reading every installed distribution's metadata costs some
+#: 7 ms a group, and a run resolves a dozen plug-ins (a law, a plant, a reference, the laws'
+#: names for messages...). Looked up once per process and search path, as python-can reads its
+#: interfaces' entry points once.
+_GROUPS: dict[tuple[str, tuple[str, ...]], tuple[EntryPoint, ...]] = {}
+
+
+def _group(group: str) -> tuple[EntryPoint, ...]:
+    key = (group, tuple(sys.path))
+    found = _GROUPS.get(key)
+    if found is None:
+        found = _GROUPS[key] = tuple(entry_points(group=group))
+    return found
+
+
 def names(group: str) -> list[str]:
     """The names registered in entry-point *group*, sorted."""
-    return sorted({ep.name for ep in entry_points(group=group)})
+    return sorted({ep.name for ep in _group(group)})
 
 
 def is_file_spec(spec: str) -> bool:
@@ -76,7 +91,7 @@ def load(spec: str, group: str, *, kind: str = "plug-in", members: Iterable[str]
 
 
 def _entry_point(name: str, group: str, kind: str) -> object:
-    found = list(entry_points(group=group, name=name))
+    found = [ep for ep in _group(group) if ep.name == name]
     if not found:
         known = ", ".join(names(group)) or "none"
         raise PluginError(
