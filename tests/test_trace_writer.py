@@ -177,6 +177,17 @@ def test_a_lockstep_run_asked_for_a_writer_process_writes_through_it_and_stops_i
     assert (own / "trace.log").read_bytes() == (out / "trace.log").read_bytes()
 
 
+def test_a_writer_that_does_not_exist_is_refused_naming_the_valid_ones(capsys):
+    from canrig.tools.cli.main import main
+    from canrig.tools.run.session import RunOptions
+
+    with pytest.raises(ValueError, match="trace_writer 'Process': expected one of run, process"):
+        RunOptions(trace_writer="Process")
+    with pytest.raises(SystemExit) as ended:
+        main(["run", "--trace-writer", "thread"])
+    assert ended.value.code == 2 and "invalid choice: 'thread'" in capsys.readouterr().err
+
+
 def _plain(seed, ticks, burst_every=0):
     """SYNC-led ticks of plain frames (standard ids, classic data frames), after a few SDO frames."""
     import random

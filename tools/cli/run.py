@@ -19,7 +19,7 @@ from canrig.tools.cli.common import (
     topology_overrides,
 )
 from canrig.tools.run.config import BUSES, MODES, RIGS, resolve
-from canrig.tools.trace.recorder import trace_format
+from canrig.tools.trace.recorder import TRACE_WRITERS, trace_format
 
 __all__ = ["add_process_arguments", "add_subparser", "compute_warning", "cpu_spec", "run_and_report"]
 
@@ -140,7 +140,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--trace-writer",
-        choices=("run", "process"),
+        choices=TRACE_WRITERS,
         default="run",
         help="who writes a lockstep trace: run (the run itself, default) or process (a writer process "
         "beside it; the same bytes, measured slower on 2 CPUs: docs/performance.md)",

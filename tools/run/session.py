@@ -46,7 +46,7 @@ from canrig.tools.run.interrupts import InterruptGuard
 from canrig.tools.run.lockstep import controller_bus, lockstep
 from canrig.tools.run.procs import Children, python_module
 from canrig.tools.run.samples import SampleStream
-from canrig.tools.trace.recorder import TraceRecorder, reconcile
+from canrig.tools.trace.recorder import TRACE_WRITERS, TraceRecorder, reconcile
 
 __all__ = ["HOP_FILES", "RunOptions", "RunOutcome", "run"]
 
@@ -94,6 +94,10 @@ class RunOptions:
     hops: bool = False
     cpus: dict[str, tuple[int, ...]] = field(default_factory=dict)
     trace_writer: str = "run"
+
+    def __post_init__(self) -> None:
+        if self.trace_writer not in TRACE_WRITERS:
+            raise ValueError(f"trace_writer {self.trace_writer!r}: expected one of {', '.join(TRACE_WRITERS)}")
 
     def cpu_args(self, process: str) -> list[str]:
         return [a for c in self.cpus.get(process, ()) for a in ("--cpu", str(c))]

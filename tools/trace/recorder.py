@@ -46,7 +46,19 @@ from canrig.tools.trace.candump_batch import _DIGITS3, CandumpBatch, _TimeText
 from canrig.tools.trace.files import TRACE_FORMATS, digest_frames, frame_digest_bytes, reconcile, trace_format
 from canrig.tools.trace.stream import WriterProcess, encode_batch
 
-__all__ = ["TRACE_FORMATS", "TraceRecorder", "digest_frames", "frame_digest_bytes", "reconcile", "trace_format"]
+__all__ = [
+    "TRACE_FORMATS",
+    "TRACE_WRITERS",
+    "TraceRecorder",
+    "digest_frames",
+    "frame_digest_bytes",
+    "reconcile",
+    "trace_format",
+]
+
+#: Who writes a lockstep run's trace file (``canrig run --trace-writer``): the run itself, or a
+#: writer process beside it (:mod:`canrig.tools.trace.writer`); the same bytes either way.
+TRACE_WRITERS = ("run", "process")
 
 _TEXT_WRITERS = {".log": can.CanutilsLogWriter, ".asc": can.ASCWriter, ".csv": can.CSVWriter}
 
