@@ -5,7 +5,10 @@
   prebuilt: no codec, no physics. Ticks per second. The same over canrig's ``direct`` bus, for
   reference.
 - (b) ``lockstep``: the real thing, :class:`canrig.firmware_py.loop.LockstepLoop` against the in-process
-  rig with the trace recorder writing a candump file and the samples streaming to disk, for
+  rig with the trace recorder writing a candump file (through its writer process where there is a
+  spare CPU, :func:`canrig.tools.bench.lockstep.spare_cpu`, so that the figures compare with the
+  earlier ones; ``direct, trace in-process`` is what ``canrig run`` does by default) and the
+  samples streaming to disk, for
   ``sea``/``rise-fir`` and ``arm2``/``atan``, on the ``direct`` bus (the default) and on python-can's
   ``virtual`` bus; the ratio to (a) on ``virtual`` is the target. Per-tick breakdown into bus (=
   (a)), codec (encode and decode of that tick's frames), firmware step, physics and the rest (loop,

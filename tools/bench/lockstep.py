@@ -7,6 +7,7 @@ recorder's paired rounds (:mod:`canrig.tools.bench.recorder`)."""
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -18,7 +19,7 @@ from canrig.tools.run.config import resolve
 from canrig.tools.run.lockstep import lockstep
 from canrig.tools.trace.recorder import TraceRecorder
 
-__all__ = ["CLOCKS", "PAIRS"]
+__all__ = ["CLOCKS", "PAIRS", "spare_cpu"]
 
 #: The closed loops of (a) and (b): JSON key -> (plant, law).
 PAIRS = {"sea_rise_fir": ("sea", "rise-fir"), "arm2_atan": ("arm2", "atan")}
@@ -26,6 +27,16 @@ PAIRS = {"sea_rise_fir": ("sea", "rise-fir"), "arm2_atan": ("arm2", "atan")}
 
 #: The two clocks every figure is taken on.
 CLOCKS = ("wall", "cpu")
+
+
+def spare_cpu() -> bool:
+    """This process may run on two CPUs or more: the bench's traced lockstep contender then writes
+    its trace through a writer process, as every lockstep run did before 2026-12-22, so that its
+    figures compare with the earlier ones (docs/performance.md)."""
+    try:
+        return len(os.sched_getaffinity(0)) > 1
+    except AttributeError:  # not Linux
+        return (os.cpu_count() or 1) > 1
 
 
 def _now() -> tuple[float, float]:
@@ -81,8 +92,7 @@ def _lockstep_run(
     loop's thread, s per tick) and, with a writer process, ``writer_cpu`` (its CPU time for the
     frames, s per tick, its start-up left out).
 
-    :param process: the recorder's writer process (``None``: as a run decides, see
-        :class:`TraceRecorder`).
+    :param process: the recorder's writer process (``None``: where there is a :func:`spare_cpu`).
     """
     r = resolve(None, {"plant": plant, "law": law, "duration_s": ticks / 1000.0})
     spec = BusSpec.direct() if bus == "direct" else BusSpec.virtual()
@@ -92,7 +102,8 @@ def _lockstep_run(
         node.world.advance, node.world.substeps = None, 10
     marks: dict[int, tuple[float, float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        rec = _TimedRecorder(Path(tmp) / "trace.log", sim_period_s=r.run.period_s, process=process) if trace else None
+        writer = spare_cpu() if process is None else process
+        rec = _TimedRecorder(Path(tmp) / "trace.log", sim_period_s=r.run.period_s, process=writer) if trace else None
         if rec is not None:
             rec.wait_ready()  # a writer process's start (~0.3 s of CPU) is not a per-tick cost
         try:

@@ -28,8 +28,9 @@ from canrig.tools.bench.report import grid
 
 __all__ = ["CONTENDERS", "TRACED", "measure", "table", "to_json"]
 
-#: The lockstep rows of the closed-loop section with a trace on the direct bus: the default (a
-#: writer process where a spare CPU exists) and the recorder writing the file itself.
+#: The lockstep rows of the closed-loop section with a trace on the direct bus: ``direct`` (a
+#: writer process where there is a spare CPU) and the recorder writing the file itself (what a
+#: run does by default).
 TRACED = ("direct", "direct, trace in-process")
 
 #: name -> _lockstep_run keywords

@@ -83,7 +83,7 @@ def plot_run(columns: Sequence[str], rows: Any, joints: Sequence[Any], path: str
     ax.legend(loc="upper right", fontsize=8)
     ax.grid(True, alpha=0.3)
     # margins fixed in inches rather than fig.tight_layout(), which measures every tick label and
-    # cost a third of the plot's time (0.31 -> 0.20 s of CPU for a 5 s SEA run, docs/run-folder.md)
+    # cost a third of the plot's time (0.31 -> 0.20 s of CPU a plot of a 5 s SEA run, side by side)
     w, h = fig.get_figwidth(), fig.get_figheight()
     fig.subplots_adjust(left=0.85 / w, right=1 - 0.2 / w, top=1 - 0.35 / h, bottom=0.5 / h, hspace=0.1)
     fig.savefig(path, dpi=110)

@@ -10,12 +10,11 @@ records the same frames.
 Lockstep traces are stamped with simulated time (SYNC count x period), so they plot on the
 experiment's time axis; real-time traces with wall time since the recorder started. In real time
 the frames are buffered and written while the loop waits for its next deadline
-(:meth:`service`), so file I/O never delays a tick. In lockstep, where a spare CPU exists (two or
-more, and not a worker of a process pool), the file is written by a writer process beside the
-loop (:mod:`canrig.tools.trace.writer`):
-the loop's process keeps the order, the counts and the digest and hands each batch over as the
-digest's bytes, a third of what formatting the lines costs. Frames the controller sent are marked
-``T``, the rest ``R``.
+(:meth:`service`), so file I/O never delays a tick. In lockstep, asked for (``process=True``;
+``canrig run --trace-writer process``), the file is written by a writer process beside the loop
+(:mod:`canrig.tools.trace.writer`): the loop's process keeps the order, the counts and the digest
+and hands each batch over as the digest's bytes, a third of what formatting the lines costs.
+Frames the controller sent are marked ``T``, the rest ``R``.
 
 ``trace_digest`` = SHA-256 over, for every frame in order, the 11-bit id as 4 big-endian bytes,
 the DLC as 1 byte and the data bytes. Timestamps are excluded: equal digests mean identical runs.
@@ -32,8 +31,6 @@ from __future__ import annotations
 import gzip
 import hashlib
 import io
-import multiprocessing
-import os
 import time
 from collections import Counter
 from pathlib import Path
@@ -63,14 +60,6 @@ TRACE_WRITERS = ("run", "process")
 _TEXT_WRITERS = {".log": can.CanutilsLogWriter, ".asc": can.ASCWriter, ".csv": can.CSVWriter}
 
 
-def _cores() -> int:
-    """CPUs this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
 class TraceRecorder:
     """Record frames into *path*.
 
@@ -83,9 +72,8 @@ class TraceRecorder:
         :attr:`batch` frames as the run goes.
     :param channel: channel name written into the trace.
     :param process: in simulated time (and not *deferred*), write the file in a writer process
-        (:mod:`canrig.tools.trace.writer`; the same bytes); ``None``: where this process may run
-        on two CPUs or more and is not itself a worker of a process pool (the report's runs, two
-        at a time, share the CPUs already).
+        (:mod:`canrig.tools.trace.writer`; the same bytes). By default the recorder writes it
+        itself: timed as whole runs, the writer process made none faster (docs/performance.md).
     :raises ValueError: for a suffix that is not a trace format (see :func:`trace_format`).
     :raises OSError: the file cannot be opened for writing.
     :raises canrig.tools.trace.stream.TraceWriterError: (from a write or :meth:`close`) the writer
@@ -111,7 +99,7 @@ class TraceRecorder:
         sim_period_s: float | None = None,
         deferred: bool = False,
         channel: str = "canrig",
-        process: bool | None = None,
+        process: bool = False,
     ) -> None:
         self.path = Path(path)
         self.format = trace_format(self.path)
@@ -123,8 +111,6 @@ class TraceRecorder:
         #: None when written in-process)
         self.writer_cpu_s: float | None = None
         self.writer_frames_cpu_s: float | None = None
-        if process is None:  # a spare CPU: two or more, and not one of a pool sharing them already
-            process = _cores() > 1 and multiprocessing.parent_process() is None
         if process and sim_period_s is not None and not deferred:
             with open(self.path, "wb"):  # fail here, naming the file, if it cannot be written
                 pass
