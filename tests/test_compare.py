@@ -171,6 +171,8 @@ def test_runs_adds_the_sweeps_distributions(tmp_path):
     (row,) = [line for line in (tmp_path / "compare.md").read_text().splitlines() if "residual, deg pp" in line]
     assert f"{stats['p5']:.3f} / {stats['p50']:.3f} / {stats['p95']:.3f}" in row
     assert not (tmp_path / "compare.png").exists() and "compare.png" not in (tmp_path / "compare.md").read_text()
+    runs = sorted((tmp_path / "runs").iterdir())
+    assert len(runs) == 2 and all((r / "metrics.json").exists() and not (r / "plot.png").exists() for r in runs)
 
 
 def test_ctrl_c_keeps_what_finished(tmp_path):

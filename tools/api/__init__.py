@@ -78,6 +78,7 @@ def run(
     duration_s: float | None = None,
     seed: int | None = None,
     trace: str | Path | None = None,
+    plot: bool = True,
     **run_keys: Any,
 ) -> RunResult:
     """Run one experiment, as ``canrig run`` does, and return its metrics and samples.
@@ -91,6 +92,7 @@ def run(
     :param duration_s: ``[run] duration_s`` (s).
     :param seed: ``[run] seed``.
     :param trace: the trace file, its format by suffix (default ``out/trace.log``).
+    :param plot: draw ``plot.png`` into the run folder (``False``: ``canrig run --no-plot``).
     :param run_keys: any other ``[run]`` key: ``mode="realtime"``, ``rig="process"``,
         ``rate_hz=500``, ``faults=("drop=0.01",)``, ...
     :raises canrig.runtime.configfile.ConfigError: a bad configuration, key or law.
@@ -104,7 +106,12 @@ def run(
     overrides = {"law": law, "plant": plant, "duration_s": duration_s, "seed": seed, **run_keys}
     resolved = resolve(config, overrides)
     out_dir = Path(out) if out is not None else _default_dir(resolved.run.plant, resolved.run.law)
-    outcome = session.run(resolved, out_dir, trace_path=Path(trace) if trace is not None else None)
+    outcome = session.run(
+        resolved,
+        out_dir,
+        trace_path=Path(trace) if trace is not None else None,
+        options=session.RunOptions(plot=plot),
+    )
     rows = outcome.result.rows
     columns = tuple(outcome.result.columns)
     table = np.asarray(rows, dtype=float) if len(rows) else np.zeros((0, len(columns)))

@@ -69,7 +69,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
         "--workers", type=nonneg_int, default=2, metavar="W", help="worker processes of the sweep (default 2)"
     )
     p.add_argument("--out", type=Path, metavar="DIR", required=True, help="output folder")
-    p.add_argument("--no-plot", action="store_true", help="skip compare.png")
+    p.add_argument("--no-plot", action="store_true", help="skip compare.png and the runs' plot.png")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
     p.set_defaults(func=_main)

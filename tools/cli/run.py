@@ -27,7 +27,7 @@ DESCRIPTION = """\
 Run one experiment: the controller (firmware_py) against the rig (rig_sim), every frame between
 them a real CAN frame through python-can. Writes metrics.json, trace.log (candump format; --trace
 FILE picks another path and, by its suffix, another format), config.toml (the complete effective
-configuration), samples.csv and plot.png into the run folder. `canrig replay DIR/trace.log`
+configuration), samples.csv and plot.png (not with --no-plot) into the run folder. `canrig replay DIR/trace.log`
 checks later whether the controller still sends exactly the same frames.
 
 Flags override the values of --config, so `canrig run --config runs/X/config.toml` repeats run X
@@ -146,6 +146,12 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
         "beside it; the same bytes, measured slower on 2 CPUs: docs/performance.md)",
     )
     p.add_argument(
+        "--no-plot",
+        action="store_true",
+        help="write no plot.png (saves matplotlib's ~0.2 s of CPU a run: for scripts that read only "
+        "metrics.json, samples.csv or the trace)",
+    )
+    p.add_argument(
         "--force",
         action="store_true",
         default=None,
@@ -206,7 +212,7 @@ def run_and_report(
     monitor: bool = False,
 ) -> int:
     """Resolve, run, print the table; return the exit status."""
-    from canrig.tools.run import session  # imported late (matplotlib): keeps `canrig --help` and `canrig replay` fast
+    from canrig.tools.run import session  # imported late (numpy, the controller): keeps `canrig --help` fast
     from canrig.tools.run.folder import default_run_dir
 
     if trace is not None:
@@ -311,6 +317,6 @@ def _main(args: argparse.Namespace) -> int:
         args.out,
         args.quiet,
         args.trace,
-        RunOptions(relay=args.relay, cpus=args.cpus, trace_writer=args.trace_writer),
+        RunOptions(relay=args.relay, cpus=args.cpus, trace_writer=args.trace_writer, plot=not args.no_plot),
         monitor=args.monitor,
     )

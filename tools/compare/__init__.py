@@ -99,6 +99,8 @@ def run_compare(
     :param note: a line of progress (default: on stderr); ``None``: silent.
     :param progress: for a law's label, the tick progress callback of its run (``None``: none).
     :param sweep_progress: the sweep's progress callback (``progress(done, runs, elapsed_s)``).
+    :param plot: draw ``compare.png`` and each run folder's ``plot.png`` (``canrig compare --no-plot``:
+        neither).
     :raises CompareError: no law, a law given twice, ``runs < 0``.
     :raises ConfigError: a bad *config* or a law the plant does not have (checked for every law
         before anything runs).
@@ -125,7 +127,7 @@ def run_compare(
             run_dir = out_dir / "runs" / folder_name(i, law)
             tick = progress(f"{plant}/{law}") if progress else None
             try:
-                ran = session.run(res, run_dir, progress=tick)
+                ran = session.run(res, run_dir, progress=tick, options=session.RunOptions(plot=plot))
             finally:
                 close = getattr(tick, "close", None)
                 if close is not None:

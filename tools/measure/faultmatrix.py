@@ -95,12 +95,18 @@ CASES: tuple[Case, ...] = (
 )
 
 
-def run_case(case: Case, out_dir: Path, duration_s: float = 2.0, seed: int = 1) -> dict[str, Any]:
-    """Run *case*; return its row (and the run's metrics under ``metrics``)."""
+def run_case(
+    case: Case, out_dir: Path, duration_s: float = 2.0, seed: int = 1, *, plot: bool = False
+) -> dict[str, Any]:
+    """Run *case*; return its row (and the run's metrics under ``metrics``).
+
+    :param plot: draw the run folder's ``plot.png`` (``canrig faultmatrix`` keeps no run folder).
+    """
     from canrig.tools.run import session
     from canrig.tools.run.config import resolve
 
-    outcome = session.run(resolve(None, {"duration_s": duration_s, "seed": seed, "faults": (case.spec,)}), out_dir)
+    resolved = resolve(None, {"duration_s": duration_s, "seed": seed, "faults": (case.spec,)})
+    outcome = session.run(resolved, out_dir, options=session.RunOptions(plot=plot))
     m = outcome.metrics
     injected = sum(v for k, v in m["faults_injected"].items() if not k.endswith(":bursts"))
     faults = [f for f in m["faults"] if f["reason"] != "shutdown_unconfirmed"]

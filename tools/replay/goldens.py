@@ -233,7 +233,7 @@ def record(folder: Path, trace_name: str | None = None) -> Path:
         trace_name = old.name if old is not None else DEFAULT_TRACE_NAME
     with tempfile.TemporaryDirectory(prefix="canrig-golden-") as tmp:
         out = Path(tmp) / "run"
-        outcome = session.run(resolved, out, trace_path=out / trace_name)
+        outcome = session.run(resolved, out, trace_path=out / trace_name, options=session.RunOptions(plot=False))
         if outcome.exit_code != 0:
             faults = "; ".join(f"{f.get('reason')}: {f.get('detail')}" for f in outcome.metrics.get("faults", []))
             raise GoldenError(

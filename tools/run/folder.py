@@ -11,7 +11,6 @@ from typing import Any
 from canrig.runtime.faults import Fault, FaultReason
 from canrig.tools.run.config import Resolved, write_config
 from canrig.tools.run.metrics import joint_metrics
-from canrig.tools.run.plots import plot_run
 from canrig.tools.run.samples import SampleStream
 
 __all__ = ["build_metrics", "default_run_dir", "write_run_folder"]
@@ -82,8 +81,13 @@ def build_metrics(
     }
 
 
-def write_run_folder(out_dir: Path, resolved: Resolved, result: Any, metrics: dict[str, Any], joints: Any) -> None:
-    """Write everything but the trace (the recorder writes it while the run goes)."""
+def write_run_folder(
+    out_dir: Path, resolved: Resolved, result: Any, metrics: dict[str, Any], joints: Any, *, plot: bool = True
+) -> None:
+    """Write everything but the trace (the recorder writes it while the run goes).
+
+    :param plot: draw ``plot.png`` (matplotlib is imported only then).
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     write_config(resolved.doc, out_dir / "config.toml")
@@ -96,5 +100,10 @@ def write_run_folder(out_dir: Path, resolved: Resolved, result: Any, metrics: di
             w.writerow(result.columns)
             for row in rows:
                 w.writerow([f"{v:.10g}" for v in row])
+    if not plot:
+        (out_dir / "plot.png").unlink(missing_ok=True)  # a folder run into again keeps no other run's plot
+        return
+    from canrig.tools.run.plots import plot_run  # matplotlib: imported by the runs that draw
+
     title = f"{resolved.run.plant} / {resolved.run.law} ({resolved.run.mode}, {resolved.run.rate_hz:g} Hz)"
     plot_run(result.columns, rows, joints, out_dir / "plot.png", title)

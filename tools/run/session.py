@@ -88,12 +88,15 @@ class RunOptions:
     :ivar trace_writer: who writes a lockstep run's trace file: ``run`` (the run itself, default)
         or ``process`` (a writer process beside it, :mod:`canrig.tools.trace.writer`); the file is
         byte for byte the same. A real-time run always writes it itself, in the waits between ticks.
+    :ivar plot: draw ``plot.png`` into the run folder (``canrig run --no-plot``: not); about 0.2 s
+        of CPU a run, matplotlib's, which a run that only wants its numbers or its trace saves.
     """
 
     relay: str = "hub"
     hops: bool = False
     cpus: dict[str, tuple[int, ...]] = field(default_factory=dict)
     trace_writer: str = "run"
+    plot: bool = True
 
     def __post_init__(self) -> None:
         if self.trace_writer not in TRACE_WRITERS:
@@ -318,7 +321,7 @@ def _run(
     if ctrl_injector is not None:
         injected.update(ctrl_injector.injected)
     metrics["faults_injected"] = dict(sorted(injected.items()))
-    write_run_folder(out_dir, resolved, result, metrics, app.joints)
+    write_run_folder(out_dir, resolved, result, metrics, app.joints, plot=options.plot)
     return RunOutcome(out_dir=out_dir, metrics=metrics, result=result)
 
 
