@@ -90,7 +90,16 @@ def test_bad_input_exits_2(tmp_path, capsys):
     assert "atan" in capsys.readouterr().err
     with pytest.raises(SweepError):
         run_sweep(tmp_path, plant="sea", laws=("rise-fir",), runs=0, seed=0)
-    assert main(["sweep", "--runs", "1", "--cluster", "tcp://127.0.0.1:1", "--out", str(tmp_path)]) == 2
+    with pytest.raises(SweepError, match="--cluster-timeout 0: must be > 0 s"):
+        run_sweep(tmp_path, plant="sea", laws=("rise-fir",), runs=1, seed=0, cluster="tcp://x:1", cluster_timeout_s=0)
+    capsys.readouterr()
+    unreachable = ["sweep", "--runs", "1", "--cluster", "tcp://127.0.0.1:1", "--cluster-timeout", "0.5"]
+    assert main([*unreachable, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "tcp://127.0.0.1:1" in err and "(--cluster-timeout 0.5 s)" in err, err
+    with pytest.raises(SystemExit) as exited:
+        main([*unreachable[:-1], "0", "--out", str(tmp_path)])
+    assert exited.value.code == 2 and "--cluster-timeout" in capsys.readouterr().err
 
 
 def test_the_arm_sweeps_too(tmp_path):

@@ -145,6 +145,7 @@ def sweep(
     config: str | Path | None = None,
     duration_s: float | None = None,
     plot: bool = True,
+    cluster_timeout_s: float = 10.0,
 ) -> SweepOutcome:
     """A Monte Carlo sweep, as ``canrig sweep`` does: *runs* plants drawn from the plant's
     uncertainty, every law on each.
@@ -154,6 +155,7 @@ def sweep(
     :returns: ``summary`` (``sweep.json``: per law p5/p50/p95 of the residual vibration, settling
         time and peak torque), ``rows`` (``runs.csv``, one dict per run and law).
     :raises canrig.tools.sweep.SweepError: a law of another plant, ``runs < 1``.
+    :param cluster_timeout_s: how long to keep trying to reach a remote *cluster*'s scheduler (s).
     :raises canrig.tools.sweep.ClusterError: the Dask cluster cannot be used.
     """
     from canrig.tools.sweep import run_sweep
@@ -171,6 +173,7 @@ def sweep(
         seed=seed,
         workers=workers,
         cluster=cluster,
+        cluster_timeout_s=cluster_timeout_s,
         config=Path(config) if config is not None else None,
         duration_s=duration_s,
         plot=plot,

@@ -62,6 +62,13 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
         help="run on Dask: 'local' (a LocalCluster of --workers processes on 127.0.0.1) or tcp://HOST:PORT",
     )
     p.add_argument(
+        "--cluster-timeout",
+        type=positive_float,
+        default=10.0,
+        metavar="S",
+        help="how long to keep trying to reach a tcp:// scheduler before exit 2 (default 10 s)",
+    )
+    p.add_argument(
         "--config", type=Path, metavar="FILE", help="configuration file: nominal plant, controller, duration"
     )
     p.add_argument(
@@ -120,6 +127,7 @@ def _main(args: argparse.Namespace) -> int:
             seed=args.seed,
             workers=args.workers,
             cluster=args.cluster,
+            cluster_timeout_s=args.cluster_timeout,
             config=args.config,
             duration_s=args.duration,
             progress=bar,

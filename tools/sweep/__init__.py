@@ -60,16 +60,20 @@ def run_sweep(
     progress: Callable[[int, int, float], None] | None = None,
     note: Callable[[str], None] | None = None,
     plot: bool = True,
+    cluster_timeout_s: float = 10.0,
 ) -> SweepOutcome:
     """Run the sweep and write ``runs.csv``, ``sweep.json`` and ``sweep.png`` into *out_dir*.
 
     :param progress: called as ``progress(done, runs, elapsed_s)`` after every finished index.
-    :raises SweepError: for no law, or ``runs < 1``.
+    :param cluster_timeout_s: how long to keep trying to reach a remote *cluster*'s scheduler (s).
+    :raises SweepError: for no law, ``runs < 1``, or ``cluster_timeout_s <= 0``.
     :raises ClusterError: when the Dask cluster cannot be used.
     :raises ConfigError: for a bad *config*, or a law that cannot be loaded or is not for the plant.
     """
     if runs < 1:
         raise SweepError(f"--runs {runs}: must be >= 1")
+    if not cluster_timeout_s > 0:
+        raise SweepError(f"--cluster-timeout {cluster_timeout_s:g}: must be > 0 s")
     if not laws:
         raise SweepError("--law: give at least one law")
     if plant not in DISTRIBUTIONS:
@@ -95,7 +99,16 @@ def run_sweep(
         if note:
             note(what)
 
-    gen = results(base, laws, seed, list(range(runs)), workers=workers, cluster=cluster, on_start=started)
+    gen = results(
+        base,
+        laws,
+        seed,
+        list(range(runs)),
+        workers=workers,
+        cluster=cluster,
+        on_start=started,
+        cluster_timeout_s=cluster_timeout_s,
+    )
     try:
         for rows in gen:
             by_index[rows[0]["index"]] = rows

@@ -49,16 +49,19 @@ def results(
     workers: int = 2,
     cluster: str | None = None,
     on_start: Callable[[str], None] | None = None,
+    cluster_timeout_s: float = 10.0,
 ) -> Generator[Rows, None, None]:
     """Yield each index's rows as it finishes. Closing the generator (or Ctrl-C while iterating)
     cancels what has not started and stops the workers this function started.
+
+    :param cluster_timeout_s: how long to keep trying to reach a remote *cluster*'s scheduler (s).
 
     :raises ClusterError: without Dask for a *cluster*, or when it cannot be reached.
     """
     if cluster is None:
         yield from _local(base, laws, seed, indices, workers, on_start)
     else:
-        yield from _dask(base, laws, seed, indices, workers, cluster, on_start)
+        yield from _dask(base, laws, seed, indices, workers, cluster, on_start, cluster_timeout_s)
 
 
 def _local(
@@ -104,6 +107,7 @@ def _dask(
     workers: int,
     cluster: str,
     on_start: Callable[[str], None] | None,
+    timeout_s: float,
 ) -> Iterator[Rows]:
     try:
         import dask  # noqa: F401 - presence check with a clear message
@@ -128,9 +132,11 @@ def _dask(
             client = stack.enter_context(Client(local))
         else:
             try:
-                client = stack.enter_context(Client(cluster, timeout="10s"))
+                client = stack.enter_context(Client(cluster, timeout=f"{timeout_s}s"))
             except (OSError, TimeoutError) as exc:
-                raise ClusterError(f"--cluster {cluster}: cannot reach the scheduler: {exc}") from None
+                raise ClusterError(
+                    f"--cluster {cluster}: cannot reach the scheduler (--cluster-timeout {timeout_s:g} s): {exc}"
+                ) from None
         if on_start:
             n = len(client.scheduler_info().get("workers", {}))
             on_start(f"Dask {'LocalCluster' if local else cluster}, {n} worker(s)")
