@@ -32,6 +32,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from helpers import NO_PLOT
+
 from canrig.firmware_py.apps import APPS
 from canrig.firmware_py.laws.registry import laws_for
 
@@ -101,7 +103,7 @@ def record(plant: str, law: str, root: Path = GOLDEN_DIR) -> Path:
     dest = golden_dir(plant, law, root)
     with tempfile.TemporaryDirectory(prefix="canrig-golden-") as tmp:
         out = Path(tmp)
-        outcome = session.run(resolved, out, trace_path=out / TRACE_NAME)
+        outcome = session.run(resolved, out, trace_path=out / TRACE_NAME, options=NO_PLOT)
         if outcome.exit_code != 0:
             raise RuntimeError(f"{plant}/{law}: the golden run did not complete (exit {outcome.exit_code})")
         dest.mkdir(parents=True, exist_ok=True)
@@ -129,7 +131,7 @@ def record_extra(name: str, root: Path = GOLDEN_DIR) -> Path:
             )
             outcome = bench.outcome
         else:
-            outcome = session.run(resolve(None, overrides), out, trace_path=out / TRACE_NAME)
+            outcome = session.run(resolve(None, overrides), out, trace_path=out / TRACE_NAME, options=NO_PLOT)
         m = outcome.metrics
         if outcome.exit_code != 0:
             raise RuntimeError(f"{name}: the golden run did not complete (exit {outcome.exit_code}): {m['faults']}")

@@ -4,6 +4,13 @@ from __future__ import annotations
 
 import signal
 
+from canrig.tools.run.session import RunOptions
+
+#: The options of a test's run whose ``plot.png`` nobody looks at (``canrig run --no-plot``): the
+#: plot is matplotlib's ~0.2 s of CPU a run, and the tests that check it (tests/test_closed_loop.py,
+#: tests/test_laws_closed_loop.py, tests/test_recording.py, tests/test_no_plot.py) still draw it.
+NO_PLOT = RunOptions(plot=False)
+
 
 def sigint_default() -> None:
     """``preexec_fn`` for a child that must see Ctrl-C: a shell that started the test run in the

@@ -33,7 +33,7 @@ def test_import_canrig_is_light():
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory) -> canrig.RunResult:
-    return canrig.run(law="rise-fir", duration_s=0.5, out=tmp_path_factory.mktemp("api") / "run")
+    return canrig.run(law="rise-fir", duration_s=0.5, out=tmp_path_factory.mktemp("api") / "run", plot=False)
 
 
 def test_run_returns_the_run_folders_metrics_and_samples(short_run):
@@ -55,7 +55,7 @@ def test_run_returns_the_run_folders_metrics_and_samples(short_run):
 def test_run_is_the_run_the_cli_makes(short_run, tmp_path):
     from canrig.tools.cli.main import main
 
-    assert main(["run", "--duration", "0.5", "--out", str(tmp_path), "--quiet"]) == 0
+    assert main(["run", "--no-plot", "--duration", "0.5", "--out", str(tmp_path), "--quiet"]) == 0
     assert json.loads((tmp_path / "metrics.json").read_text())["trace_digest"] == short_run.metrics["trace_digest"]
 
 

@@ -15,7 +15,7 @@ from canrig.tools.cli.main import main
 
 
 def _run(tmp_path, capsys, *args, config: str | None = None):
-    argv = ["run", "--duration", "0.2", "--out", str(tmp_path / "run"), "--quiet", *args]
+    argv = ["run", "--no-plot", "--duration", "0.2", "--out", str(tmp_path / "run"), "--quiet", *args]
     if config is not None:
         (tmp_path / "c.toml").write_text(config)
         argv += ["--config", str(tmp_path / "c.toml")]

@@ -87,23 +87,36 @@ def test_missing_config_file(tmp_path):
 
 def test_config_toml_reproduces_the_run_and_flags_override(tmp_path):
     first = tmp_path / "first"
-    assert main(["run", "--duration", "0.6", "--seed", "3", "--out", str(first), "--quiet"]) == 0
+    assert main(["run", "--no-plot", "--duration", "0.6", "--seed", "3", "--out", str(first), "--quiet"]) == 0
     m1 = json.loads((first / "metrics.json").read_text())
     again = tmp_path / "again"
-    assert main(["run", "--config", str(first / "config.toml"), "--out", str(again), "--quiet"]) == 0
+    assert main(["run", "--no-plot", "--config", str(first / "config.toml"), "--out", str(again), "--quiet"]) == 0
     m2 = json.loads((again / "metrics.json").read_text())
     assert m2["trace_digest"] == m1["trace_digest"] and m2["seed"] == 3
     assert (again / "config.toml").read_text() == (first / "config.toml").read_text()
     short = tmp_path / "short"
     assert (
-        main(["run", "--config", str(first / "config.toml"), "--duration", "0.2", "--out", str(short), "--quiet"]) == 0
+        main(
+            [
+                "run",
+                "--no-plot",
+                "--config",
+                str(first / "config.toml"),
+                "--duration",
+                "0.2",
+                "--out",
+                str(short),
+                "--quiet",
+            ]
+        )
+        == 0
     )
     m3 = json.loads((short / "metrics.json").read_text())
     assert m3["ticks"] == 200 and m3["duration_s"] == 0.2
 
 
 def test_run_prints_the_table(tmp_path, capsys):
-    assert main(["run", "--duration", "0.3", "--out", str(tmp_path / "r")]) == 0
+    assert main(["run", "--no-plot", "--duration", "0.3", "--out", str(tmp_path / "r")]) == 0
     out = capsys.readouterr().out
     assert "settle s" in out and "link" in out and f"run folder: {tmp_path / 'r'}" in out
 

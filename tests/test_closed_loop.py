@@ -6,6 +6,7 @@ import json
 import math
 
 import numpy as np
+from helpers import NO_PLOT
 
 from canrig.tools.run import session
 from canrig.tools.run.config import resolve
@@ -94,7 +95,7 @@ def test_same_seed_same_digest_with_noise(tmp_path):
         from canrig.tools.run.config import write_config
 
         write_config(doc, cfg)
-        return session.run(resolve(cfg), tmp_path / sub).metrics["trace_digest"]
+        return session.run(resolve(cfg), tmp_path / sub, options=NO_PLOT).metrics["trace_digest"]
 
     a = digest(7, "a")
     assert a == digest(7, "b")

@@ -11,6 +11,7 @@ import uuid
 import can
 import pytest
 from golden import GOLDEN_DIR, GOLDEN_DURATION_S, pairs
+from helpers import NO_PLOT
 
 from canrig.runtime.directbus import INTERFACE, DirectBus
 
@@ -120,7 +121,9 @@ def test_every_golden_run_gives_its_digest_on_the_direct_bus(tmp_path, plant, la
     from canrig.tools.run.config import resolve
 
     out = session.run(
-        resolve(None, {"plant": plant, "law": law, "duration_s": GOLDEN_DURATION_S, "bus": "direct"}), tmp_path
+        resolve(None, {"plant": plant, "law": law, "duration_s": GOLDEN_DURATION_S, "bus": "direct"}),
+        tmp_path,
+        options=NO_PLOT,
     )
     assert out.metrics["bus"] == "direct"
     assert out.metrics["trace_digest"] == json.loads(golden.read_text())["trace_digest"]

@@ -100,6 +100,7 @@ def test_drive_commands_and_a_lockstep_run_against_a_flagless_rig(standalone):
     # a lockstep run over the bus against the rig process: the same samples as in-process
     run = canrig(
         "run",
+        "--no-plot",
         "--rig",
         "none",
         "--mode",
@@ -114,7 +115,7 @@ def test_drive_commands_and_a_lockstep_run_against_a_flagless_rig(standalone):
         *bus,
     )
     assert run.returncode == 0, run.stderr
-    ref = canrig("run", "--rate", "500", "--duration", "1", "--out", str(tmp / "ref"), "--quiet")
+    ref = canrig("run", "--no-plot", "--rate", "500", "--duration", "1", "--out", str(tmp / "ref"), "--quiet")
     assert ref.returncode == 0, ref.stderr
     assert (tmp / "ext" / "samples.csv").read_text() == (tmp / "ref" / "samples.csv").read_text()
     after = canrig("drive", "read", "0x2F10", *bus)

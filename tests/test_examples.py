@@ -28,7 +28,7 @@ def _run(tmp_path: Path, *argv: str) -> dict:
     out = tmp_path / "run"
     err = io.StringIO()
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
-        code = main(["run", *argv, "--out", str(out), "--quiet"])
+        code = main(["run", "--no-plot", *argv, "--out", str(out), "--quiet"])
     assert code == 0, err.getvalue()
     return json.loads((out / "metrics.json").read_text())
 
@@ -79,7 +79,9 @@ def test_sea_pd_rejects_a_bad_gain(tmp_path):
     cfg.write_text("[controller.law]\nkp_nm_per_rad = -1.0\n")
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
-        code = main(["run", "--config", str(cfg), "--law", f"{EXAMPLES / 'sea_pd.py'}:PDGravity", "--quiet"])
+        code = main(
+            ["run", "--no-plot", "--config", str(cfg), "--law", f"{EXAMPLES / 'sea_pd.py'}:PDGravity", "--quiet"]
+        )
     assert code == 2
     assert "kp_nm_per_rad" in err.getvalue() and "must be > 0" in err.getvalue() and str(cfg) in err.getvalue()
 
@@ -123,7 +125,10 @@ def test_the_own_controller_page_runs_as_written(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     out = io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
-        assert main(["run", "--law", "./my_pd.py:PD", "--config", "config.toml", "--out", "runs/lockstep"]) == 0
+        assert (
+            main(["run", "--no-plot", "--law", "./my_pd.py:PD", "--config", "config.toml", "--out", "runs/lockstep"])
+            == 0
+        )
     printed = out.getvalue().splitlines()
     shown = page.read_text(encoding="utf-8").splitlines()
     start = shown.index(printed[0])

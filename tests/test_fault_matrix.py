@@ -7,6 +7,7 @@ Every case is a seeded, reproducible lockstep run (tools/measure/faultmatrix.py 
 from __future__ import annotations
 
 import pytest
+from helpers import NO_PLOT
 
 from canrig.tools.measure.faultmatrix import CASES, run_case
 
@@ -66,6 +67,7 @@ def test_arm_encoder_spike_is_rejected_and_held(tmp_path):
             },
         ),
         tmp_path / "arm",
+        options=NO_PLOT,
     )
     m = out.metrics
     assert out.exit_code == 0 and m["faults_injected"] == {"rig:spike": 1}

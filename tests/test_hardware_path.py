@@ -39,6 +39,7 @@ def run_none(bench: Bench, *flags: str) -> list[str]:
         "-m",
         "canrig.tools.cli.main",
         "run",
+        "--no-plot",
         "--rig",
         "none",
         *bench.bus_args(),

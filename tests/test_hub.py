@@ -13,6 +13,7 @@ import can
 import pytest
 from can_remote.client import RemoteClientProtocol
 from can_remote.websocket import WebSocket
+from helpers import NO_PLOT
 
 from canrig.runtime.hops import read_hops
 from canrig.tools.cli.main import main
@@ -83,11 +84,11 @@ def test_a_plain_get_is_refused(hub):
 
 @pytest.mark.parametrize("relay", ["hub", "can-remote"])
 def test_lockstep_over_either_relay_gives_the_direct_trace(tmp_path, relay):
-    direct = session.run(resolve(None, {"duration_s": 0.3}), tmp_path / "direct")
+    direct = session.run(resolve(None, {"duration_s": 0.3}), tmp_path / "direct", options=NO_PLOT)
     remote = session.run(
         resolve(None, {"duration_s": 0.3, "bus": "remote", "rig": "process"}),
         tmp_path / relay,
-        options=session.RunOptions(relay=relay),
+        options=session.RunOptions(relay=relay, plot=False),
     )
     assert direct.exit_code == remote.exit_code == 0
     assert direct.metrics["trace_digest"] == remote.metrics["trace_digest"]

@@ -44,7 +44,7 @@ def test_pip_installed_package_registers_a_law_a_reference_and_a_plant(tmp_path)
     assert pip.returncode == 0, pip.stdout + pip.stderr
     out = tmp_path / "run"
     res = subprocess.run(
-        [python, "-m", "canrig.tools.cli.main", "run", "--law", "demo-pd", "--reference", "demo-ramp",
+        [python, "-m", "canrig.tools.cli.main", "run", "--no-plot", "--law", "demo-pd", "--reference", "demo-ramp",
          "--duration", "1.0", "--quiet", "--out", str(out)],
         capture_output=True, text=True, timeout=300, cwd=tmp_path,
     )  # fmt: skip
@@ -64,7 +64,7 @@ def test_pip_installed_package_registers_a_law_a_reference_and_a_plant(tmp_path)
     )
     out = tmp_path / "pendulum"
     res = subprocess.run(
-        [python, "-m", "canrig.tools.cli.main", "run", "--plant", "demo-pendulum", "--law", "demo-pd",
+        [python, "-m", "canrig.tools.cli.main", "run", "--no-plot", "--plant", "demo-pendulum", "--law", "demo-pd",
          "--config", str(cfg), "--duration", "2.0", "--quiet", "--out", str(out)],
         capture_output=True, text=True, timeout=300, cwd=tmp_path,
     )  # fmt: skip

@@ -17,6 +17,7 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from helpers import NO_PLOT
 
 from canrig.dbc import message
 from canrig.runtime.configfile import ConfigError
@@ -31,7 +32,7 @@ BAD = LAWS / "misbehaving.py"
 
 def _run(tmp_path: Path, config: Path | None = None, **overrides):
     out = tmp_path / "run"
-    outcome = session.run(resolve(config, {"duration_s": 0.5, **overrides}), out)
+    outcome = session.run(resolve(config, {"duration_s": 0.5, **overrides}), out, options=NO_PLOT)
     return outcome, json.loads((out / "metrics.json").read_text()), out
 
 

@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import NO_PLOT
 
 from canrig.tools.run import session
 from canrig.tools.run.config import resolve
@@ -23,7 +24,9 @@ def sea_runs(tmp_path_factory):
     """3 s of every SEA law (rise-fir too, so every residual has the same window)."""
     return {
         law: session.run(
-            resolve(None, {"plant": "sea", "law": law, "duration_s": 3.0}), tmp_path_factory.mktemp(f"sea-{law}")
+            resolve(None, {"plant": "sea", "law": law, "duration_s": 3.0}),
+            tmp_path_factory.mktemp(f"sea-{law}"),
+            options=NO_PLOT,
         )
         for law in SEA_LAWS
     }
@@ -35,7 +38,9 @@ def arm_runs(tmp_path_factory):
     durations = {"atan": 3.0, "tanh": 3.0, "linear": 0.3}
     return {
         law: session.run(
-            resolve(None, {"plant": "arm2", "law": law, "duration_s": d}), tmp_path_factory.mktemp(f"arm2-{law}")
+            resolve(None, {"plant": "arm2", "law": law, "duration_s": d}),
+            tmp_path_factory.mktemp(f"arm2-{law}"),
+            options=NO_PLOT,
         )
         for law, d in durations.items()
     }
@@ -173,7 +178,7 @@ def test_every_law_writes_the_same_run_folder_and_repeats_from_its_config(tmp_pa
     nodes = (1,) if plant == "sea" else (1, 2)
     assert [j["node"] for j in m["joints"]] == list(nodes)
     assert m["plant"] == plant and m["law"] == law and m["completed"]
-    again = session.run(resolve(out.out_dir / "config.toml"), tmp_path / "b")
+    again = session.run(resolve(out.out_dir / "config.toml"), tmp_path / "b", options=NO_PLOT)
     assert again.metrics["trace_digest"] == m["trace_digest"]
 
 
@@ -189,7 +194,7 @@ def test_arm_drive_clamps_flags_and_counts_when_the_controller_lets_it(tmp_path)
         '[run]\nplant = "arm2"\nlaw = "linear"\nduration_s = 0.1\n\n'
         "[controller.arm2]\ntorque_limit_nm = [120.0, 50.0]\n"
     )
-    out = session.run(resolve(cfg), tmp_path / "run")
+    out = session.run(resolve(cfg), tmp_path / "run", options=NO_PLOT)
     m = out.metrics
     assert m["completed"]
     assert m["rig"]["saturations"]["2"] > 0 and m["rig"]["saturations"]["1"] == 0

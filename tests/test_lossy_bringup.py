@@ -17,7 +17,7 @@ from canrig.tools.cli.main import main
 
 def _run(tmp_path, name, *args):
     out = tmp_path / name
-    code = main(["run", "--duration", "0.3", "--out", str(out), "--quiet", *args])
+    code = main(["run", "--no-plot", "--duration", "0.3", "--out", str(out), "--quiet", *args])
     metrics = json.loads((out / "metrics.json").read_text())
     return code, metrics, (out / "trace.log").read_text().splitlines()
 

@@ -185,7 +185,7 @@ def test_monitor_against_a_real_time_run_over_the_remote_bus(tmp_path, sea_run):
     # a low rate keeps the loaded machine from missing deadlines; the PD regulator sgc runs clean at
     # 100 Hz (RISE with its 1 kHz gains saturates there, and sgc at 50 Hz trips the plausibility check)
     cfg.write_text('[run]\nlaw = "sgc"\nduration_s = 3.0\nrate_hz = 100.0\n', encoding="utf-8")
-    assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "lockstep"), "--quiet"]) == 0
+    assert main(["run", "--no-plot", "--config", str(cfg), "--out", str(tmp_path / "lockstep"), "--quiet"]) == 0
     for attempt in range(5):
         with remote_server(sched_fifo=10) as url:  # as canrig run starts its own for real time
             plain = _monitor_proc(
@@ -207,6 +207,7 @@ def test_monitor_against_a_real_time_run_over_the_remote_bus(tmp_path, sea_run):
                 run_dir = tmp_path / f"rt{attempt}"
                 argv = [
                     "run",
+                    "--no-plot",
                     "--config",
                     str(cfg),
                     "--mode",
@@ -265,6 +266,7 @@ def test_ctrl_c_ends_the_monitor_with_its_record_complete(tmp_path):
                 "-m",
                 "canrig.tools.cli.main",
                 "run",
+                "--no-plot",
                 "--duration",
                 "20",
                 "-i",
@@ -303,7 +305,7 @@ def test_ctrl_c_ends_the_monitor_with_its_record_complete(tmp_path):
 
 @pytest.mark.parametrize("bus", ["virtual", "remote"])
 def test_run_monitor_leaves_the_trace_unchanged(tmp_path, bus):
-    base = ["run", "--duration", "0.5", "--quiet"]
+    base = ["run", "--no-plot", "--duration", "0.5", "--quiet"]
     assert main([*base, "--out", str(tmp_path / "plain")]) == 0
     extra = ["--bus", "remote", "--rig", "process"] if bus == "remote" else []
     assert main([*base, *extra, "--monitor", "--out", str(tmp_path / "mon")]) == 0

@@ -16,7 +16,7 @@ import uuid
 from pathlib import Path
 
 import can
-from helpers import sigint_default
+from helpers import NO_PLOT, sigint_default
 
 from canrig.dbc import DBC_PATH, load_database
 from canrig.tools.run import session
@@ -121,7 +121,7 @@ def test_can_logger_on_a_remote_bus_records_what_canrig_records(tmp_path):
     resolved = resolve(None, {"duration_s": 0.3})
     cfg = tmp_path / "config.toml"
     write_config(resolved.doc, cfg)
-    reference = session.run(resolve(cfg), tmp_path / "lockstep")
+    reference = session.run(resolve(cfg), tmp_path / "lockstep", options=NO_PLOT)
     expected = reference.metrics["trace"]["frames"]
 
     port = _free_port()

@@ -51,6 +51,7 @@ def _run(tmp_path: Path, *flags: str) -> Path:
             "-m",
             "canrig.tools.cli.main",
             "run",
+            "--no-plot",
             "--plant",
             PENDULUM,
             "--law",

@@ -8,7 +8,7 @@ SYNC counter, no CRC in ``cia402``), not the physics.
 from __future__ import annotations
 
 import pytest
-from helpers import at_a_rate_the_machine_keeps
+from helpers import NO_PLOT, at_a_rate_the_machine_keeps
 
 from canrig.firmware_py.apps import APPS
 from canrig.firmware_py.laws.registry import laws_for
@@ -23,7 +23,9 @@ def test_both_profiles_in_lockstep_give_the_same_samples(tmp_path, plant, law):
     outs = {}
     for profile in ("canrig", "cia402"):
         out = session.run(
-            resolve(None, {"plant": plant, "law": law, "duration_s": 0.3, "profile": profile}), tmp_path / profile
+            resolve(None, {"plant": plant, "law": law, "duration_s": 0.3, "profile": profile}),
+            tmp_path / profile,
+            options=NO_PLOT,
         )
         assert out.exit_code == 0, out.metrics["faults"]
         outs[profile] = out
@@ -45,6 +47,7 @@ def test_both_profiles_in_real_time(tmp_path, plant, law):
             out = session.run(
                 resolve(None, {**overrides, "mode": "realtime", "rig": "inproc", "bus": "virtual"}),
                 tmp_path / f"{profile}-{rate:g}",
+                options=NO_PLOT,
             )
             m = out.metrics
             return out, (f"{m['deadline_misses']} deadline misses" if m["deadline_misses"] else None)

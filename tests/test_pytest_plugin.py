@@ -19,6 +19,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 
 import pytest
+from helpers import NO_PLOT
 
 from canrig.tools.replay import pytest_plugin
 from canrig.tools.replay.goldens import GoldenError, record, trace_of
@@ -31,7 +32,9 @@ TRACE = "trace.log.gz"
 
 
 def _record(dest: Path, overrides: dict, config: Path | None = None) -> Path:
-    outcome = session.run(resolve(config, {"duration_s": DURATION_S, **overrides}), dest, trace_path=dest / TRACE)
+    outcome = session.run(
+        resolve(config, {"duration_s": DURATION_S, **overrides}), dest, trace_path=dest / TRACE, options=NO_PLOT
+    )
     assert outcome.exit_code == 0, outcome.metrics["faults"]
     return dest
 

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import can
 import pytest
+from helpers import NO_PLOT
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -38,7 +39,7 @@ def canrig(*args: str) -> tuple[int, str, str]:
 def short_run(tmp_path_factory):
     """A 1 s lockstep run with the default configuration."""
     out = tmp_path_factory.mktemp("short")
-    return session.run(resolve(None, {"duration_s": 1.0}), out)
+    return session.run(resolve(None, {"duration_s": 1.0}), out, options=NO_PLOT)
 
 
 def trace_lines(run) -> list[str]:
@@ -127,7 +128,7 @@ def test_a_one_percent_gain_change_diverges_at_the_tick_where_a_real_run_first_d
     assert d.kind == "changed" and d.expected.msg.arbitration_id == 0x201
     # cross-check against the closed loop: run the changed controller against the rig; up to its
     # first differing frame both runs saw the same rig frames, so that frame is the replay's
-    changed = session.run(resolve(cfg), tmp_path / "changed")
+    changed = session.run(resolve(cfg), tmp_path / "changed", options=NO_PLOT)
     ref = list(can.LogReader(str(short_run.out_dir / "trace.log")))
     new = list(can.LogReader(str(changed.out_dir / "trace.log")))
     i, tick = first_difference(ref, new)
@@ -295,7 +296,7 @@ def test_no_config_beside_the_trace_exits_2(short_run, tmp_path):
 def tiny(tmp_path_factory):
     """A 50-tick run, its trace lines and a folder for variants of it."""
     out = tmp_path_factory.mktemp("tiny")
-    run = session.run(resolve(None, {"duration_s": 0.05}), out)
+    run = session.run(resolve(None, {"duration_s": 0.05}), out, options=NO_PLOT)
     return run, trace_lines(run), tmp_path_factory.mktemp("variants")
 
 
@@ -334,7 +335,9 @@ def test_a_short_real_time_run_replays_identical(tmp_path, topology):
     """A real-time run (wall-clock deadlines, wall-time stamps) replays identical, whatever deadlines
     it missed on this machine (tests/test_replay_realtime.py forces misses)."""
     out = session.run(
-        resolve(None, {"duration_s": 1.0, "rate_hz": 200.0, "mode": "realtime", **topology}), tmp_path / "rt"
+        resolve(None, {"duration_s": 1.0, "rate_hz": 200.0, "mode": "realtime", **topology}),
+        tmp_path / "rt",
+        options=NO_PLOT,
     )
     m = out.metrics
     report = replay_trace(out.out_dir / "trace.log")

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import tomllib
 
+from helpers import NO_PLOT
+
 from canrig.dbc.codec import get_codec
 from canrig.tools.replay import format_report, replay_trace
 from canrig.tools.run import session
@@ -32,7 +34,7 @@ def _sdo_requests(trace) -> int:
 
 
 def test_the_bring_up_replays_and_a_changed_drive_setting_diverges_at_its_sdo_write(tmp_path):
-    run = session.run(resolve(None, {"duration_s": 0.2}), tmp_path / "run")
+    run = session.run(resolve(None, {"duration_s": 0.2}), tmp_path / "run", options=NO_PLOT)
     trace = run.out_dir / "trace.log"
     assert _sdo_requests(trace) > 10
     report = replay_trace(trace)
@@ -64,7 +66,9 @@ def test_a_rig_none_start_up_with_its_bring_up_replays(tmp_path):
 
 def test_the_cia402_profile_replays_and_decodes_in_its_own_layout(tmp_path):
     run = session.run(
-        resolve(None, {"profile": "cia402", "mode": "realtime", "rate_hz": 200.0, "duration_s": 0.5}), tmp_path / "run"
+        resolve(None, {"profile": "cia402", "mode": "realtime", "rate_hz": 200.0, "duration_s": 0.5}),
+        tmp_path / "run",
+        options=NO_PLOT,
     )
     trace = run.out_dir / "trace.log"
     assert replay_trace(trace).identical

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 
+from helpers import NO_PLOT
+
 from canrig.dbc.e2e import sync_counter
 from canrig.firmware_py.encode import CommandFrames
 from canrig.rig_sim.frames import RigFrames
@@ -24,7 +26,7 @@ def _line(t: float, msg, d: str) -> str:
 
 
 def test_a_stop_on_a_dead_child_process_replays_as_the_same_safe_stop(tmp_path):
-    run = session.run(resolve(None, {"duration_s": 0.5}), tmp_path / "run")
+    run = session.run(resolve(None, {"duration_s": 0.5}), tmp_path / "run", options=NO_PLOT)
     lines = (run.out_dir / "trace.log").read_text().splitlines()
     # cut after tick 249's commands (heartbeat-free tick), as should_abort stops after tick 249
     syncs = [i for i, x in enumerate(lines) if x.split()[2].startswith("080#")]

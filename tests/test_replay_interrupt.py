@@ -16,7 +16,7 @@ import sys
 import time
 
 import pytest
-from helpers import sigint_default, slack_config
+from helpers import NO_PLOT, sigint_default, slack_config
 from replay_ref import changed_config, first_changed_command
 
 from canrig.tools.replay import format_report, replay_trace
@@ -54,7 +54,7 @@ def test_an_interrupt_at_every_kind_of_safe_point_replays_identical(monkeypatch,
     landed = []
     for n in POINTS:
         _interrupt_at(monkeypatch, n)
-        outcome = session.run(resolve(None, run), tmp_path / f"n{n}")
+        outcome = session.run(resolve(None, run), tmp_path / f"n{n}", options=NO_PLOT)
         m = outcome.metrics
         assert (outcome.exit_code, m["interrupted"]) == (130, True) or (outcome.exit_code == 1 and m["faults"]), n
         trace = outcome.out_dir / "trace.log"
@@ -98,7 +98,7 @@ def test_an_interrupted_trace_diverges_at_the_right_frame_with_a_gain_change(mon
             "duration_s": max(2.0, 600 / rate),
             "faults": ["delay=0.02:2@ENCODERS_1"],
         }
-        outcome = session.run(resolve(slack_config(tmp_path, rate), run), tmp_path / f"run-{rate:g}")
+        outcome = session.run(resolve(slack_config(tmp_path, rate), run), tmp_path / f"run-{rate:g}", options=NO_PLOT)
         return outcome.metrics["interrupted"], outcome.metrics, outcome.out_dir / "trace.log"
 
     m, trace = _until_interrupted(attempt)
@@ -124,6 +124,7 @@ def _sigint_run(out, rate: float):
             "-m",
             "canrig.tools.cli.main",
             "run",
+            "--no-plot",
             *(["--config", str(cfg)] if cfg else []),
             "--mode",
             "realtime",

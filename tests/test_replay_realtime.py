@@ -12,7 +12,7 @@ import itertools
 import tomllib
 
 import pytest
-from helpers import a_run_that_lasted, slack_config
+from helpers import NO_PLOT, a_run_that_lasted, slack_config
 from replay_ref import changed_config, first_changed_command
 
 from canrig.tools.replay import format_report, replay_trace
@@ -31,7 +31,9 @@ def _run(tmp_path_factory, name: str, rates, **run):
     def attempt(rate):
         out = tmp_path_factory.mktemp(f"{name}-{rate:g}")
         cfg = slack_config(out, rate)
-        return session.run(resolve(cfg, {"mode": "realtime", "duration_s": 2.0, "rate_hz": rate, **run}), out / "run")
+        return session.run(
+            resolve(cfg, {"mode": "realtime", "duration_s": 2.0, "rate_hz": rate, **run}), out / "run", options=NO_PLOT
+        )
 
     return a_run_that_lasted(attempt, rates, lambda o: _replays_identical(o.out_dir / "trace.log"))
 
@@ -157,7 +159,7 @@ def test_a_run_that_faults_on_overrun_replays_the_same_safe_stop(tmp_path):
     ).doc
     doc["controller"]["realtime"]["overrun"] = "fault"
     write_config(doc, cfg)
-    outcome = session.run(resolve(cfg), tmp_path / "run")
+    outcome = session.run(resolve(cfg), tmp_path / "run", options=NO_PLOT)
     assert [f["reason"] for f in outcome.metrics["faults"]] == ["overrun"]
     report = replay_trace(outcome.out_dir / "trace.log")
     assert report.identical, format_report(report)
@@ -182,6 +184,7 @@ def test_a_start_up_watchdog_fault_with_rig_none_replays(tmp_path):
             },
         ),
         tmp_path / "run",
+        options=NO_PLOT,
     )
     assert [f["reason"] for f in outcome.metrics["faults"]] == ["watchdog"]
     report = replay_trace(outcome.out_dir / "trace.log")

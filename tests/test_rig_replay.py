@@ -25,6 +25,7 @@ from pathlib import Path
 import can
 import pytest
 from golden import GOLDEN_DIR, TRACE_NAME
+from helpers import NO_PLOT
 
 from canrig.rig_sim.plants.arm2 import Arm2Plant
 from canrig.rig_sim.plants.sea import SeaPlant
@@ -84,7 +85,7 @@ def test_golden_configuration_reruns_to_its_digest(name, tmp_path):
     """Controller and rig together, from the golden's own config.toml: the same frames, in order."""
     folder = GOLDEN_DIR / name
     golden = json.loads((folder / "metrics.json").read_text())
-    out = session.run(resolve(folder / "config.toml"), tmp_path, trace_path=tmp_path / "trace.log")
+    out = session.run(resolve(folder / "config.toml"), tmp_path, trace_path=tmp_path / "trace.log", options=NO_PLOT)
     if out.metrics["trace_digest"] != golden["trace_digest"]:
         recorded = [f.msg for f in read_trace(folder / TRACE_NAME)]
         produced = list(can.LogReader(str(tmp_path / "trace.log")))
@@ -149,7 +150,9 @@ def test_code_defaults_are_what_the_goldens_pin(name, tmp_path):
         if want.get(key) != got.get(key)
     ]
     if diffs:  # where the defaults' run first leaves the golden one (run only when something differs)
-        out = session.run(resolve(None, {k: run[k] for k in RUN_SPECIFIC}), tmp_path, trace_path=tmp_path / "t.log")
+        out = session.run(
+            resolve(None, {k: run[k] for k in RUN_SPECIFIC}), tmp_path, trace_path=tmp_path / "t.log", options=NO_PLOT
+        )
         recorded = [f.msg for f in read_trace(GOLDEN_DIR / name / TRACE_NAME)]
         where = first_difference(recorded, list(can.LogReader(str(tmp_path / "t.log"))))
         if out.exit_code == 0 and where is None:
@@ -271,7 +274,7 @@ def test_fault_injection_replays_with_the_runs_own_injectors(tmp_path):
         "reorder=0.02@STATUS_1",
         "ctrl:delay=0.02:2@HEARTBEAT_CONTROLLER",
     ]
-    out = session.run(resolve(None, {"duration_s": 0.5, "faults": faults, "seed": 3}), tmp_path)
+    out = session.run(resolve(None, {"duration_s": 0.5, "faults": faults, "seed": 3}), tmp_path, options=NO_PLOT)
     assert out.exit_code == 0 and out.metrics["ticks"] > 400, out.metrics["faults"]
     injected = out.metrics["faults_injected"]
     assert sum(v for k, v in injected.items() if k.startswith("rig:")) > 0, injected
@@ -285,7 +288,9 @@ def test_a_bring_up_refused_by_a_duplicated_sdo_answer_replays_identical(tmp_pat
     controller aborts (canopen's client, 0x05040001, named in the refusal) and stops receiving.
     The rig's answer to the request the abort cut off came after the recording ended: the rig
     replay says so in a note and compares everything before it."""
-    out = session.run(resolve(None, {"duration_s": 0.5, "faults": ["duplicate=0.02"], "seed": 2}), tmp_path)
+    out = session.run(
+        resolve(None, {"duration_s": 0.5, "faults": ["duplicate=0.02"], "seed": 2}), tmp_path, options=NO_PLOT
+    )
     (fault,) = out.metrics["faults"]
     assert out.exit_code == 2 and fault["reason"] == "refused", fault
     assert "SDO abort 0x05040001" in fault["detail"] and "sent" in fault["detail"], fault["detail"]
@@ -330,7 +335,9 @@ def test_a_rig_that_went_silent_is_not_taken_for_the_end_of_the_recording(tmp_pa
 def test_a_real_time_run_replays_identical_on_the_rig_side(tmp_path):
     """The rig integrates by SYNC count: a real-time run over a rig process replays identical on the
     rig side whatever the wall clock did (skipped ticks are counter jumps, held ticks are frames)."""
-    out = session.run(resolve(None, {"duration_s": 0.5, "rate_hz": 200.0, "mode": "realtime"}), tmp_path)
+    out = session.run(
+        resolve(None, {"duration_s": 0.5, "rate_hz": 200.0, "mode": "realtime"}), tmp_path, options=NO_PLOT
+    )
     assert out.metrics["rig_mode"] == "process" and out.metrics["ticks"] > 0
     report = replay_rig(tmp_path / "trace.log")
     assert report.identical, format_rig_report(report)

@@ -11,7 +11,7 @@ import sys
 
 import can
 import pytest
-from helpers import sigint_default
+from helpers import NO_PLOT, sigint_default
 from vcan_support import canrig, slow_config, wait_for_frame
 
 from canrig.dbc import load_database
@@ -36,7 +36,7 @@ def test_lockstep_digest_on_vcan_equals_virtual(tmp_path, vcan, plant, law):
     every frame through the kernel; the trace is the one of the in-process virtual bus."""
     cfg = slow_config(tmp_path)
     overrides = {"plant": plant, "law": law, "duration_s": DURATION_S}
-    virtual = session.run(resolve(cfg, overrides), tmp_path / "virtual")
+    virtual = session.run(resolve(cfg, overrides), tmp_path / "virtual", options=NO_PLOT)
     assert virtual.exit_code == 0
     code, _out, err = canrig(
         "run", "--config", cfg, "--plant", plant, "--law", law, "--duration", DURATION_S,

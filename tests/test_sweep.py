@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from helpers import NO_PLOT
 
 from canrig.tools.cli.main import main
 from canrig.tools.run.config import resolve
@@ -120,7 +121,7 @@ def test_a_sweep_run_honours_run_profile_and_controller_drive(tmp_path):
     flags = {"plant": "sea", "law": "rise-fir", "duration_s": 1.7}
     cia402 = resolve(cfg, flags)
     swept = run_one(cia402.doc)
-    ran = session.run(cia402, tmp_path / "run").metrics["joints"][0]
+    ran = session.run(cia402, tmp_path / "run", options=NO_PLOT).metrics["joints"][0]
     assert swept["completed"] == 1
     assert (swept["peak_torque_nm"], swept["settling_time_s"]) == (ran["peak_torque_nm"], ran["settling_time_s"])
     default = run_one(resolve(None, flags).doc)

@@ -14,7 +14,7 @@ import sys
 
 import can
 import pytest
-from helpers import LineReader, assert_drives_shut_down_last, at_a_rate_the_machine_keeps, sigint_default
+from helpers import NO_PLOT, LineReader, assert_drives_shut_down_last, at_a_rate_the_machine_keeps, sigint_default
 from hil import Bench
 
 from canrig.firmware_py.apps import APPS
@@ -33,10 +33,14 @@ def pid_alive(pid: int) -> bool:
 
 
 def test_lockstep_digest_equal_over_virtual_and_remote(tmp_path):
-    virtual = session.run(resolve(None, {"duration_s": 0.5}), tmp_path / "virtual")
-    remote = session.run(resolve(None, {"duration_s": 0.5, "bus": "remote", "rig": "process"}), tmp_path / "remote")
+    virtual = session.run(resolve(None, {"duration_s": 0.5}), tmp_path / "virtual", options=NO_PLOT)
+    remote = session.run(
+        resolve(None, {"duration_s": 0.5, "bus": "remote", "rig": "process"}), tmp_path / "remote", options=NO_PLOT
+    )
     inproc_remote = session.run(
-        resolve(None, {"duration_s": 0.5, "bus": "remote", "rig": "inproc"}), tmp_path / "inproc-remote"
+        resolve(None, {"duration_s": 0.5, "bus": "remote", "rig": "inproc"}),
+        tmp_path / "inproc-remote",
+        options=NO_PLOT,
     )
     assert virtual.exit_code == remote.exit_code == inproc_remote.exit_code == 0
     assert virtual.metrics["trace_digest"] == remote.metrics["trace_digest"] == inproc_remote.metrics["trace_digest"]
@@ -64,8 +68,10 @@ def test_every_laws_lockstep_digest_is_the_same_with_the_rig_a_process(tmp_path,
     in-process virtual bus, every frame reconciled. (Through the kernel, one law per plant:
     tests/test_socketcan_bus.py, in `make test-socketcan`'s VM.)"""
     overrides = {"plant": plant, "law": law, "duration_s": 0.1}
-    virtual = session.run(resolve(None, overrides), tmp_path / "virtual")
-    remote = session.run(resolve(None, {**overrides, "rig": "process", "bus": "remote"}), tmp_path / "remote")
+    virtual = session.run(resolve(None, overrides), tmp_path / "virtual", options=NO_PLOT)
+    remote = session.run(
+        resolve(None, {**overrides, "rig": "process", "bus": "remote"}), tmp_path / "remote", options=NO_PLOT
+    )
     assert virtual.exit_code == remote.exit_code == 0
     m = remote.metrics
     assert m["ticks"] == 100 and m["rig"]["syncs"] == m["ticks"]
@@ -78,9 +84,11 @@ def test_two_drive_enable_sequence_does_not_depend_on_the_transport(tmp_path):
     both, so a rig process (whose two answers arrive with any delay between them) gives the virtual
     bus's trace. Waiting for either drive made this digest differ in about two runs of three."""
     overrides = {"plant": "arm2", "law": "atan", "duration_s": 0.2}
-    virtual = session.run(resolve(None, overrides), tmp_path / "virtual")
+    virtual = session.run(resolve(None, overrides), tmp_path / "virtual", options=NO_PLOT)
     for i in range(3):
-        remote = session.run(resolve(None, {**overrides, "rig": "process", "bus": "remote"}), tmp_path / f"remote{i}")
+        remote = session.run(
+            resolve(None, {**overrides, "rig": "process", "bus": "remote"}), tmp_path / f"remote{i}", options=NO_PLOT
+        )
         assert remote.exit_code == 0
         assert remote.metrics["trace_digest"] == virtual.metrics["trace_digest"], f"run {i}"
     assert virtual.metrics["frames"]["sent"]["CONTROLWORD_1"] == virtual.metrics["frames"]["sent"]["CONTROLWORD_2"] == 4
@@ -103,7 +111,9 @@ def _tolerant(tmp_path, hold: int = 10):
 
 def test_realtime_cross_process_run_completes_and_reports(tmp_path):
     out = session.run(
-        resolve(_tolerant(tmp_path), {"duration_s": 1.0, "mode": "realtime", "rate_hz": 100.0}), tmp_path / "rt"
+        resolve(_tolerant(tmp_path), {"duration_s": 1.0, "mode": "realtime", "rate_hz": 100.0}),
+        tmp_path / "rt",
+        options=NO_PLOT,
     )
     m = out.metrics
     assert out.exit_code == 0 and m["completed"] and m["faults"] == [], m["faults"]
@@ -131,13 +141,14 @@ def test_realtime_without_misses_matches_lockstep(tmp_path):
         rt = session.run(
             resolve(None, {**overrides, "mode": "realtime", "rig": "inproc", "bus": "virtual"}),
             tmp_path / f"rt-{rate:g}",
+            options=NO_PLOT,
         )
         m = rt.metrics
         missed = m["deadline_misses"] or m["late_commands"] or m["held_ticks"]
         return (overrides, rt), (f"{m['deadline_misses']} misses, {m['held_ticks']} held" if missed else None)
 
     rate, (overrides, _rt) = at_a_rate_the_machine_keeps(attempt, rates=(200.0, 100.0, 50.0))
-    session.run(resolve(None, overrides), tmp_path / "lock")
+    session.run(resolve(None, overrides), tmp_path / "lock", options=NO_PLOT)
     # the bring-up tells the drive the mode (0x2F10: 1 in lockstep, 0 in real time); from NMT start
     # on, the two traces are the same frames but the drive's heartbeats (its own timer in real time)
     lock_frames = _after_nmt_start(tmp_path / "lock" / "trace.log")

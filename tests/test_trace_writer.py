@@ -165,14 +165,16 @@ def test_a_lockstep_run_asked_for_a_writer_process_writes_through_it_and_stops_i
     from canrig.tools.cli.main import main
 
     out, own = tmp_path / "run", tmp_path / "own"
-    assert main(["run", "--duration", "0.5", "--out", str(out), "--quiet", "--trace-writer", "process"]) == 0
+    assert (
+        main(["run", "--no-plot", "--duration", "0.5", "--out", str(out), "--quiet", "--trace-writer", "process"]) == 0
+    )
     m = json.loads((out / "metrics.json").read_text())
     assert m["trace"]["written_by"] == "writer process"
     frames = list(can.LogReader(str(out / "trace.log")))
     assert len(frames) == m["trace"]["frames"] and digest_frames(frames) == m["trace_digest"]
     assert _writers_of(os.getpid()) == []  # stopped and reaped
     # by default the run writes its trace itself: the same bytes, no process
-    assert main(["run", "--duration", "0.5", "--out", str(own), "--quiet"]) == 0
+    assert main(["run", "--no-plot", "--duration", "0.5", "--out", str(own), "--quiet"]) == 0
     assert json.loads((own / "metrics.json").read_text())["trace"]["written_by"] == "run"
     assert (own / "trace.log").read_bytes() == (out / "trace.log").read_bytes()
 
