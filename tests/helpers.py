@@ -156,3 +156,19 @@ def canrig_node(*args, **kwargs):
     node = RigNode(*args, **kwargs)
     store_profile(node)
     return node
+
+
+def pdo_answer(pdo, send, timeout_s: float = 5.0):
+    """Call *send* (a SYNC, an NMT start) and wait for *pdo*'s answer to it: the time stamp of its
+    reception, else ``None`` after *timeout_s*.
+
+    canopen's ``PdoMap.wait_for_reception`` waits for the next PDO *after* it is called: when the
+    drive answered before the waiting thread got there (a test process preempted on a busy host),
+    the answer was missed and the wait ran out, with no SYNC left to answer. Here the PDO's receive
+    condition is held from before *send*, so the answer cannot slip in unseen.
+    """
+    with pdo.receive_condition:
+        pdo.is_received = False
+        send()
+        pdo.receive_condition.wait_for(lambda: pdo.is_received, timeout_s)
+        return pdo.timestamp if pdo.is_received else None

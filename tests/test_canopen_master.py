@@ -17,6 +17,7 @@ import canopen
 import pytest
 from canopen.profiles.p402 import BaseNode402
 from canopen.sdo.exceptions import SdoAbortedError
+from helpers import pdo_answer
 
 from canrig.dbc.drive_od import EDS_PATH
 from canrig.rig_sim.config import rig_setup_from_doc
@@ -91,8 +92,8 @@ def test_base_node_402_brings_a_rig_drive_to_operation_enabled(master):
     node.setup_402_state_machine(read_pdos=False)
     node.op_mode = "CYCLIC SYNCHRONOUS TORQUE"
     assert node.op_mode == "CYCLIC SYNCHRONOUS TORQUE"
-    node.nmt.state = "OPERATIONAL"
-    node.tpdo[2].wait_for_reception(5)  # the statusword PDO goes out on entering OPERATIONAL
+    # the statusword PDO goes out on entering OPERATIONAL
+    pdo_answer(node.tpdo[2], lambda: setattr(node.nmt, "state", "OPERATIONAL"))
     node.state = "OPERATION ENABLED"
     assert node.state == "OPERATION ENABLED"
     assert rig.drives[1].enabled
@@ -105,14 +106,13 @@ def test_base_node_402_brings_a_rig_drive_to_operation_enabled(master):
     node.rpdo[1].transmit()
     positions = []
     for counter in range(1, 6):
-        net.sync.transmit(counter)
-        assert node.tpdo[1].wait_for_reception(5) is not None
+        assert pdo_answer(node.tpdo[1], lambda counter=counter: net.sync.transmit(counter)) is not None
         positions.append(node.tpdo[1]["Position actual value"].raw)
         node.rpdo[1].transmit()  # a command answers every SYNC (the drive's command timeout)
     assert node.tpdo[1]["Torque actual value"].raw == 100
     assert rig.drives[1].torque_nm == pytest.approx(1.0)
     assert rig.period_s == pytest.approx(0.002)  # the physics integrates the cycle period written above
     assert positions[-1] != positions[0]  # the motor turns under 1 Nm
-    net.sync.transmit()  # a SYNC without counter (CiA 301 0x1019 = 0) is accepted too
-    assert node.tpdo[1].wait_for_reception(5) is not None
+    # a SYNC without counter (CiA 301 0x1019 = 0) is accepted too
+    assert pdo_answer(node.tpdo[1], net.sync.transmit) is not None
     assert rig.syncs == 6 and not rig.faults

@@ -17,7 +17,7 @@ import sys
 
 import canopen
 from canopen.profiles.p402 import BaseNode402
-from helpers import sigint_default
+from helpers import pdo_answer, sigint_default
 from remote_bus import remote_server, stop
 
 from canrig.dbc.drive_od import EDS_PATH
@@ -38,16 +38,15 @@ def drive_to_operation_enabled_and_turn(net: canopen.Network, boot_timeout_s: fl
     node.sdo[0x1006].raw = 50000  # a 50 ms cycle: SYNC loss after 450 ms, which this test's SYNCs keep
     node.op_mode = "CYCLIC SYNCHRONOUS TORQUE"
     assert node.op_mode == "CYCLIC SYNCHRONOUS TORQUE"
-    node.nmt.state = "OPERATIONAL"
-    node.tpdo[1].wait_for_reception(5)  # the statusword goes out on entering OPERATIONAL
+    # the statusword goes out on entering OPERATIONAL
+    pdo_answer(node.tpdo[1], lambda: setattr(node.nmt, "state", "OPERATIONAL"))
     node.state = "OPERATION ENABLED"
     assert node.state == "OPERATION ENABLED"
     node.rpdo[2]["Target torque"].raw = 100  # per mille of the rated torque, set once
     node.rpdo[2].transmit()
     positions = []
     for _ in range(20):  # the master's SYNC (canrig's bus hub has no periodic send: one at a time)
-        net.sync.transmit()
-        assert node.tpdo[2].wait_for_reception(5) is not None
+        assert pdo_answer(node.tpdo[2], net.sync.transmit) is not None
         positions.append(node.tpdo[2]["Position actual value"].raw)
     assert node.tpdo[2]["Torque actual value"].raw == 100
     assert positions[-1] != positions[0]  # the motor turns
