@@ -4,12 +4,18 @@ from __future__ import annotations
 
 import signal
 
-from canrig.tools.run.session import RunOptions
 
-#: The options of a test's run whose ``plot.png`` nobody looks at (``canrig run --no-plot``): the
-#: plot is matplotlib's ~0.2 s of CPU a run, and the tests that check it (tests/test_closed_loop.py,
-#: tests/test_laws_closed_loop.py, tests/test_recording.py, tests/test_no_plot.py) still draw it.
-NO_PLOT = RunOptions(plot=False)
+def __getattr__(name: str):
+    """``NO_PLOT``: the options of a test's run whose ``plot.png`` nobody looks at (``canrig run
+    --no-plot``): the plot is matplotlib's ~0.2 s of CPU a run, and the tests that check it
+    (tests/test_closed_loop.py, tests/test_laws_closed_loop.py, tests/test_recording.py,
+    tests/test_no_plot.py) still draw it. Made on first use, so that importing this module stays
+    light (the VM's tests import it under emulation, where every import is ~50 times slower)."""
+    if name == "NO_PLOT":
+        from canrig.tools.run.session import RunOptions
+
+        return RunOptions(plot=False)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def sigint_default() -> None:
