@@ -154,8 +154,8 @@ def sweep(
     :param out: the sweep folder (default ``runs/<plant>-sweep-<UTC time>/``).
     :returns: ``summary`` (``sweep.json``: per law p5/p50/p95 of the residual vibration, settling
         time and peak torque), ``rows`` (``runs.csv``, one dict per run and law).
-    :raises canrig.tools.sweep.SweepError: a law of another plant, ``runs < 1``.
     :param cluster_timeout_s: how long to keep trying to reach a remote *cluster*'s scheduler (s).
+    :raises canrig.tools.sweep.SweepError: a law of another plant, ``runs < 1``, ``cluster_timeout_s <= 0``.
     :raises canrig.tools.sweep.ClusterError: the Dask cluster cannot be used.
     """
     from canrig.tools.sweep import run_sweep

@@ -55,7 +55,6 @@ def results(
     cancels what has not started and stops the workers this function started.
 
     :param cluster_timeout_s: how long to keep trying to reach a remote *cluster*'s scheduler (s).
-
     :raises ClusterError: without Dask for a *cluster*, or when it cannot be reached.
     """
     if cluster is None:
