@@ -72,8 +72,12 @@ def test_standalone_rig_and_run_rig_none(tmp_path, vcan):
                 assert code == 0, err
                 m = json.loads((out / "metrics.json").read_text())
                 assert m["rig_mode"] == "none" and m["ticks"] == round(DURATION_S * 1000) and not m["faults"]
-                first = (out / "trace.log").read_text().splitlines()[0].split()[2]
-                assert first == "000#8200", "the run must begin with NMT reset communication to all nodes"
+                # the drive beats on its own wall-clock timer from power-on (tests/test_hardware_path.py):
+                # only its PRE-OPERATIONAL heartbeats may come before the controller's first frame
+                frames = [line.split()[2] for line in (out / "trace.log").read_text().splitlines()]
+                first = next(i for i, f in enumerate(frames) if not f.startswith("701#"))
+                assert all(f == "701#7F" for f in frames[:first]), frames[:first]
+                assert frames[first] == "000#8200", "the run must begin with NMT reset communication to all nodes"
                 code, text, err = canrig("replay", out / "trace.log")
                 assert code == 0 and "IDENTICAL" in text, text + err
             assert rig.poll() is None, "the standalone rig stopped"
