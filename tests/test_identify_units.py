@@ -92,8 +92,8 @@ def test_intervals_cover_the_truth_about_95_percent_with_correlated_noise():
     rng = np.random.default_rng(7)
     covered = 0
     trials = 60
+    t, theta, q = _link(12.0, 0.03, 0.8, n=2000, quantise=False)  # the same truth for every trial
     for _ in range(trials):
-        t, theta, q = _link(12.0, 0.03, 0.8, n=2000, quantise=False)
         e = np.zeros(t.size)
         w = rng.normal(scale=2e-4, size=t.size)
         for k in range(1, t.size):

@@ -184,7 +184,9 @@ def test_monitor_against_a_real_time_run_over_the_remote_bus(tmp_path, sea_run):
     cfg = tmp_path / "run.toml"
     # a low rate keeps the loaded machine from missing deadlines; the PD regulator sgc runs clean at
     # 100 Hz (RISE with its 1 kHz gains saturates there, and sgc at 50 Hz trips the plausibility check)
-    cfg.write_text('[run]\nlaw = "sgc"\nduration_s = 3.0\nrate_hz = 100.0\n', encoding="utf-8")
+    # 1.5 s: the plain view's status line (every second) and the rich view need no more; the monitors
+    # leave 1.5 s after the last frame (a host stall that long would end the 100 Hz run first)
+    cfg.write_text('[run]\nlaw = "sgc"\nduration_s = 1.5\nrate_hz = 100.0\n', encoding="utf-8")
     assert main(["run", "--no-plot", "--config", str(cfg), "--out", str(tmp_path / "lockstep"), "--quiet"]) == 0
     for attempt in range(5):
         with remote_server(sched_fifo=10) as url:  # as canrig run starts its own for real time
@@ -194,12 +196,12 @@ def test_monitor_against_a_real_time_run_over_the_remote_bus(tmp_path, sea_run):
                 "--record",
                 str(tmp_path / f"rec{attempt}.log"),
                 "--idle-exit",
-                "3",
+                "1.5",
                 "--ready-file",
                 str(tmp_path / f"p{attempt}"),
             )
             term = _monitor_proc(
-                url, "--view", "terminal", "--idle-exit", "3", "--ready-file", str(tmp_path / f"t{attempt}")
+                url, "--view", "terminal", "--idle-exit", "1.5", "--ready-file", str(tmp_path / f"t{attempt}")
             )
             try:
                 _wait_ready(tmp_path / f"p{attempt}", plain)

@@ -198,7 +198,8 @@ def test_an_installed_wheel_runs_from_a_folder_outside_the_clone(wheel, tmp_path
     import sysconfig
 
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
+    # without a pip of its own (ensurepip costs seconds): this environment's pip installs into it
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=300)
     vpy = venv / "bin" / "python"
     purelib = subprocess.run(
         [str(vpy), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
@@ -208,7 +209,8 @@ def test_an_installed_wheel_runs_from_a_folder_outside_the_clone(wheel, tmp_path
     ).stdout.strip()
     ours = [p for p in {sysconfig.get_paths()["purelib"], *site.getsitepackages()} if Path(p).is_dir()]
     (Path(purelib) / "dependencies-of-the-test-env.pth").write_text("".join(f"{p}\n" for p in ours))
-    pip = [str(vpy), "-m", "pip", "install", "--quiet", "--no-deps", "--no-index", "--disable-pip-version-check"]
+    pip = [sys.executable, "-m", "pip", "--python", str(vpy), "install", "--quiet", "--no-deps", "--no-index"]
+    pip.append("--disable-pip-version-check")
     res = subprocess.run([*pip, str(wheel)], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
 
