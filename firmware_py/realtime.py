@@ -51,7 +51,7 @@ from canrig.runtime.hops import HopLog
 from canrig.runtime.hoststats import HostSample, host_delta
 from canrig.runtime.rt import enter_sched_fifo
 
-__all__ = ["CONTROLLER_HOPS", "MISS_WINDOWS", "RealtimeLoop", "miss_window"]
+__all__ = ["CONTROLLER_HOPS", "MISS_WINDOWS", "PROGRESS_PERIOD_S", "RealtimeLoop", "miss_window"]
 
 #: The controller's hops per tick (``canrig hops``).
 CONTROLLER_HOPS = ("wake", "sync_sent", "fb_decoded", "cmd_sent")
@@ -68,9 +68,15 @@ def miss_window(k: int) -> str:
     return f"{MISS_WINDOWS[-1]}-"
 
 
+#: Real time: progress is reported, and ``should_abort`` polled, this often (s of run time) unless
+#: ``progress_every`` is given: every 250 ticks at 1 kHz, every 12 at 50 Hz (not every 5 s).
+PROGRESS_PERIOD_S = 0.25
+
+
 class RealtimeLoop(ControlLoop):
     """Fixed-rate loop against wall time. Extra keyword argument: ``realtime`` (:class:`RealtimeParams`);
-    the injected ``clock`` should be ``time.perf_counter`` or another monotonic clock."""
+    the injected ``clock`` should be ``time.perf_counter`` or another monotonic clock. Without
+    ``progress_every``, progress and ``should_abort`` come every :data:`PROGRESS_PERIOD_S` of run time."""
 
     LOCKSTEP = False
 
@@ -83,6 +89,7 @@ class RealtimeLoop(ControlLoop):
         **kwargs: Any,
     ) -> None:
         kwargs.setdefault("clock", time.perf_counter)
+        kwargs.setdefault("progress_every", max(1, round(kwargs["rate_hz"] * PROGRESS_PERIOD_S)))
         super().__init__(*args, **kwargs)
         self.rt = realtime or RealtimeParams()
         self.scheduler = Scheduler(

@@ -22,7 +22,7 @@ import pytest
 from canrig.dbc.canopen import Controlword, PowerState
 from canrig.dbc.codec import get_codec
 from canrig.firmware_py.config import build_app
-from canrig.firmware_py.realtime import RealtimeLoop
+from canrig.firmware_py.realtime import PROGRESS_PERIOD_S, RealtimeLoop
 from canrig.firmware_py.scheduler import RealtimeParams
 from canrig.rig_sim.node import RigNode
 from canrig.rig_sim.service import RigService
@@ -185,6 +185,20 @@ def test_on_time_every_sync_leaves_at_its_deadline():
         0,
     )
     assert loop["lateness_us"]["n"] == 20 and loop["lateness_us"]["max"] < 20
+
+
+def test_progress_and_the_abort_poll_come_every_quarter_second_of_run_time():
+    """At 100 Hz every 25 ticks (the lockstep loop's 250 would be 2.5 s here); a child that died
+    (``should_abort``) ends the run at the next poll, safely."""
+    w = World(60, "skip")
+    assert w.loop.progress_every == round(RATE * PROGRESS_PERIOD_S) == 25
+    seen: list[int] = []
+    w.loop.progress = lambda done, total: seen.append(done)
+    w.loop.should_abort = lambda: "rig process exited" if len(seen) == 2 else None
+    res = w.run()
+    assert seen == [25, 50]
+    (fault,) = res.faults
+    assert fault.reason.value == "drive_fault" and fault.detail == "rig process exited" and fault.tick == 49
 
 
 # -- skip: the counter jumps, never a burst ---------------------------------------------------------
