@@ -43,3 +43,5 @@ def remote_server(sched_fifo: int = 0) -> Iterator[str]:
         yield url
     finally:
         stop(server, signal.SIGTERM)
+        if server.stdout is not None:  # its pipe too, not left to the garbage collector (ResourceWarning)
+            server.stdout.close()
