@@ -95,6 +95,7 @@ REALTIME: dict[str, tuple[str, ...] | None] = {
     "test_packaging.py": ("test_realtime_run_with_rig_process_from_a_folder_with_its_own_packages",),
     "test_profiles.py": ("test_both_profiles_in_real_time",),
     "test_replay.py": ("test_a_short_real_time_run_replays_identical",),
+    "test_replay_endings.py": ("test_in_real_time_the_replay_checks_for_dead_children_where_the_run_did",),
     "test_replay_bringup.py": (
         "test_a_rig_none_start_up_with_its_bring_up_replays",
         "test_the_cia402_profile_replays_and_decodes_in_its_own_layout",

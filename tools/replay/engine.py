@@ -33,8 +33,6 @@ from canrig.tools.trace.recorder import digest_frames
 
 __all__ = ["ReplaySetupError", "find_config", "replay_trace"]
 
-#: Ticks between the loop's checks of its child processes (the loop's default, as in a run).
-PROGRESS_EVERY = 250
 #: Replays more, at most, to settle ticks whose held-or-fresh decision the time stamps of another
 #: node's trace could not (each one tries the other reading of one such tick).
 MAX_RETRIES = 32
@@ -142,7 +140,9 @@ def _attempt(
     bus = ReplayBus(view, clock=clock, stop_at_first=not all_divergences, complete=complete, interrupt=interrupt)
     aborted: list[str] = []
 
-    def should_abort() -> str | None:  # polled between ticks, every PROGRESS_EVERY, as in the run
+    # polled between ticks as often as in the run: each loop's own progress_every (250 ticks in
+    # lockstep; a quarter second of run time in real time, canrig.firmware_py.realtime)
+    def should_abort() -> str | None:
         if external is not None and not aborted and bus.at(view.ending.fault_at):
             aborted.append(external)
             return external
@@ -154,7 +154,6 @@ def _attempt(
         boot=view.boot,
         clock=clock,
         progress=progress,
-        progress_every=PROGRESS_EVERY,
         should_abort=should_abort if external is not None else None,
     )
     loop: ControlLoop
@@ -224,7 +223,8 @@ def replay_trace(
     """Replay *trace* into the controller configured by *config* (default: ``config.toml`` beside it).
 
     :param all_divergences: record every divergence instead of stopping at the first.
-    :param progress: called as ``progress(tick, ticks)`` every 250 ticks of each replay.
+    :param progress: called as ``progress(tick, ticks)`` as often as in the run: every 250 ticks of a
+        lockstep replay, every quarter second of run time of a real-time one.
     :raises canrig.tools.trace.reader.TraceError: the trace cannot be read (file, line, what).
     :raises ReplaySetupError: no configuration found.
     :raises canrig.runtime.configfile.ConfigError: the configuration is invalid.
